@@ -1,0 +1,317 @@
+"""Typed, frozen configuration records, one per stage, that are also the YAML/CLI schema.
+
+Every config is a frozen dataclass whose defaults are the working values. :func:`from_dict`
+builds one from plain data (YAML, JSON, CLI overrides) and rejects unknown keys and wrong types
+with an error that names the offending key, so a typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is invalid; the message names it."""
+
+
+def _convert(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    if dataclasses.is_dataclass(hint):
+        if isinstance(value, hint):
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping for {hint.__name__}, got {value!r}")
+        return from_dict(hint, value, where)
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected {len(args)} entries, got {len(value)}")
+        pairs = enumerate(zip(value, args, strict=True))
+        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in pairs)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(hint)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _convert(value, a, where)
+            except ConfigError as e:
+                errors.append(str(e))
+        raise ConfigError("; ".join(errors))
+    if origin is typing.Literal:
+        if value not in typing.get_args(hint):
+            raise ConfigError(f"{where}: {value!r} is not one of {list(typing.get_args(hint))}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls: type[T], data: dict[str, Any], where: str | None = None) -> T:
+    """Build the dataclass ``cls`` from ``data``; unknown keys and bad types raise ConfigError."""
+    where = where or cls.__name__
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys are {sorted(names)}")
+    kwargs = {k: _convert(v, hints[k], f"{where}.{k}") for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(f"{where}: {e}") from e
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain-data (JSON/YAML-safe) form of a config dataclass; tuples become lists."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(cfg)
+
+
+def load_yaml(cls: type[T], path: str | Path, overrides: dict[str, Any] | None = None) -> T:
+    """Defaults <- YAML file <- ``overrides`` (a flat or nested mapping)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML ({e})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping")
+    merged = _merge(data, overrides or {})
+    return from_dict(cls, merged, where=str(path))
+
+
+def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for n in names:
+        v = getattr(obj, n)
+        vals = v if isinstance(v, tuple) else (v,)
+        if any(x <= 0 for x in vals):
+            raise ConfigError(f"{type(obj).__name__}.{n} must be positive, got {v}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """The physics world.
+
+    ``time_step`` (s) is the fixed physics step; ``control_hz`` the rate of control steps, each
+    an integer number of physics steps (``substeps``).
+    """
+
+    time_step: float = 1.0 / 240.0
+    control_hz: float = 20.0
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    solver_iterations: int = 100
+    table_friction: float = 0.8
+    object_friction: float = 0.8
+    finger_friction: float = 1.2
+
+    def __post_init__(self) -> None:
+        _positive(self, "time_step", "control_hz", "solver_iterations", "finger_friction")
+        if self.time_step > 1.0 / 240.0 + 1e-12:
+            raise ConfigError(f"SimConfig.time_step must be <= 1/240 s, got {self.time_step}")
+        ratio = 1.0 / (self.control_hz * self.time_step)
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ConfigError(
+                f"SimConfig: 1/(control_hz * time_step) = {ratio:.6f} must be an integer"
+            )
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return round(1.0 / (self.control_hz * self.time_step))
+
+
+@dataclasses.dataclass(frozen=True)
+class GripperConfig:
+    """The parallel-jaw gripper: force limit (N per finger), finger speed (m/s), position gain."""
+
+    force: float = 20.0
+    max_speed: float = 0.2
+    position_gain: float = 0.3
+
+    def __post_init__(self) -> None:
+        _positive(self, "force", "max_speed", "position_gain")
+
+
+@dataclasses.dataclass(frozen=True)
+class ImpedanceConfig:
+    """Cartesian impedance at the TCP, world-aligned: ``tau = J^T (K e - D(q) v) + g(q)``.
+
+    ``K`` is diagonal: ``stiffness_position`` (N/m) thrice, ``stiffness_rotation`` (N m/rad)
+    thrice. ``D(q)`` is the damping that gives every Cartesian mode the ``damping_ratio``
+    for the arm's Cartesian inertia at ``q`` (double diagonalisation, Albu-Schaeffer et al.
+    2003); it is recomputed once per control step. ``max_position_error`` (m) and
+    ``max_rotation_error`` (rad) clip the error so a far goal gives a bounded force.
+    ``torque_every`` is how many physics steps each evaluation of the law is held for.
+    Within ``limit_margin`` (rad) of a joint limit a spring-damper of natural frequency
+    ``limit_frequency`` (rad/s, scaled by the joint's own inertia) pushes the joint back, so a
+    goal near the workspace edge cannot drive it into the stop.
+    """
+
+    stiffness_position: float = 1500.0
+    stiffness_rotation: float = 40.0
+    damping_ratio: float = 0.9
+    max_position_error: float = 0.05
+    max_rotation_error: float = 0.5
+    max_torque: float = 150.0
+    torque_every: int = 1
+    limit_margin: float = 0.15
+    limit_frequency: float = 100.0
+
+    def __post_init__(self) -> None:
+        _positive(
+            self,
+            "stiffness_position",
+            "stiffness_rotation",
+            "damping_ratio",
+            "max_position_error",
+            "max_rotation_error",
+            "max_torque",
+            "torque_every",
+            "limit_margin",
+            "limit_frequency",
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class IKConfig:
+    """Damped least squares IK (Pinocchio's CLIK): tolerances in m and rad."""
+
+    position_tolerance: float = 1e-3
+    rotation_tolerance: float = math.radians(1.0)
+    max_iterations: int = 200
+    damping: float = 1e-6
+    step: float = 1.0
+    restarts: int = 20
+
+    def __post_init__(self) -> None:
+        _positive(self, "position_tolerance", "rotation_tolerance", "max_iterations", "step")
+        if self.damping < 0 or self.restarts < 0:
+            raise ConfigError("IKConfig.damping and IKConfig.restarts must be >= 0")
+
+
+Range = tuple[float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    """Sampling ranges of the procedural scenes, in the robot base frame (m, rad, kg/m^3).
+
+    The robot base sits on the table top (z = 0); +x points away from the robot. Positions are
+    nominal values plus a uniform jitter of +-the given amount.
+    """
+
+    # shelf: five walls, open towards the robot (-x), standing on the table
+    shelf_height: Range = (0.21, 0.30)
+    shelf_width: float = 0.30
+    shelf_depth: float = 0.20
+    shelf_wall: float = 0.01
+    shelf_elevation: float = 0.0
+    shelf_xy: tuple[float, float] = (0.62, 0.25)
+    shelf_jitter: tuple[float, float] = (0.03, 0.03)
+    # the object to be shelved, on the table
+    box_size: tuple[float, float, float] = (0.12, 0.04, 0.16)
+    box_density: Range = (200.0, 300.0)
+    box_xy: tuple[float, float] = (0.50, -0.15)
+    box_jitter: tuple[float, float] = (0.03, 0.03)
+    target_shape: typing.Literal["box", "can", "bottle"] = "box"
+    can_radius: Range = (0.030, 0.035)
+    can_height: Range = (0.11, 0.13)
+    bottle_radius: Range = (0.030, 0.036)
+    bottle_height: Range = (0.16, 0.19)
+    # clutter boxes standing on the shelf floor (cluttered-shelf)
+    clutter_count: int = 2
+    clutter_thickness: float = 0.04
+    clutter_width: Range = (0.10, 0.12)
+    clutter_height: Range = (0.12, 0.14)
+    clutter_density: Range = (150.0, 250.0)
+    clutter_y: Range = (0.075, 0.10)
+    clutter_x: Range = (-0.01, 0.03)
+    # pick-place: two robosuite-sized bins and a bread-like box
+    bin_outer: tuple[float, float] = (0.39, 0.49)
+    bin_wall: float = 0.01
+    bin_wall_height: float = 0.08
+    source_bin_xy: tuple[float, float] = (0.45, -0.27)
+    target_bin_xy: tuple[float, float] = (0.45, 0.27)
+    bread_size: tuple[float, float, float] = (0.08, 0.06, 0.06)
+    bread_density: Range = (120.0, 180.0)
+    bread_margin: float = 0.05
+
+    RANGES: typing.ClassVar[tuple[str, ...]] = (
+        "shelf_height",
+        "box_density",
+        "can_radius",
+        "can_height",
+        "bottle_radius",
+        "bottle_height",
+        "clutter_width",
+        "clutter_height",
+        "clutter_density",
+        "clutter_y",
+        "clutter_x",
+        "bread_density",
+    )
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            vals = v if isinstance(v, tuple) else (v,)
+            # positions (…_xy, clutter_x/_y) may be negative; sizes, densities, counts may not
+            if not f.name.endswith(("_xy", "_x", "_y")) and any(
+                isinstance(x, (int, float)) and x < 0 for x in vals
+            ):
+                raise ConfigError(f"SceneConfig.{f.name} must not be negative, got {v}")
+            if f.name in self.RANGES and v[0] > v[1]:
+                raise ConfigError(f"SceneConfig.{f.name}: low {v[0]} > high {v[1]}")

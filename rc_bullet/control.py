@@ -1,0 +1,165 @@
+"""Cartesian impedance control of the TCP and force-limited gripper commands.
+
+The law, evaluated every ``torque_every`` physics steps with PyBullet's motors off::
+
+    e   = [p_goal - p ; log(R_goal R^T)]          (world frame, clipped)
+    v   = J(q) dq                                  (LOCAL_WORLD_ALIGNED at the TCP)
+    tau = J^T (K e - D(q) v) + g(q) + tau_limits   (clipped to the torque limit)
+
+``D(q) = A Z S + S Z A`` with ``A = Lambda(q)^(1/2)``, ``S = K^(1/2)`` and ``Z`` the damping
+ratio: each Cartesian mode is damped for its own inertia. A constant D cannot be: the arm is
+~1000 times heavier in some directions than about the wrist axis, so a D that damps the arm
+makes the wrist's explicit integration unstable, and one the wrist tolerates leaves the arm
+ringing. D(q) is refreshed once per control step (the inertia changes slowly).
+
+The goal is Python-side state: the controller registers itself with the world, so snapshots
+carry its goal and gripper command.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from rc_bullet.config import GripperConfig, ImpedanceConfig
+from rc_bullet.robot import ArmModel
+from rc_bullet.sim import SimError, World
+from rc_bullet.types import Pose
+
+
+class ArmController:
+    """Drives the world's robot: a TCP impedance goal and a gripper opening.
+
+    Args:
+        world: the world whose robot to drive (its description must match ``model``'s).
+        model: the arm model (Pinocchio).
+        gains: impedance gains.
+        gripper: gripper force and speed.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        model: ArmModel | None = None,
+        gains: ImpedanceConfig | None = None,
+        gripper: GripperConfig | None = None,
+    ) -> None:
+        self.world = world
+        self.model = model or ArmModel(world.robot_desc)
+        self.gains = gains or ImpedanceConfig()
+        self.gripper_cfg = gripper or GripperConfig()
+        desc = self.model.desc
+        self._robot = world.robot
+        self._arm = world.joint_indices(self._robot, desc.arm_joints)
+        self._fingers = world.joint_indices(self._robot, desc.finger_joints)
+        g = self.gains
+        self._k = np.array([g.stiffness_position] * 3 + [g.stiffness_rotation] * 3)
+        self._sqrt_k = np.sqrt(self._k)
+        self._damping = np.zeros((6, 6))
+        self._m_diag = np.zeros(6)
+        self._lower_soft = self.model.lower + g.limit_margin
+        self._upper_soft = self.model.upper - g.limit_margin
+        self.set_goal(self.tcp_pose())
+        self.gripper_target = desc.gripper_open
+        self.set_gripper(self.gripper_target)
+        world.register("controller", self)
+
+    # -- reading ------------------------------------------------------------------------------
+
+    def q(self) -> np.ndarray:
+        """Arm joint positions (rad)."""
+        return self.world.joint_state(self._robot, self._arm).position
+
+    def tcp_pose(self) -> Pose:
+        """TCP pose in the world (base) frame, from Pinocchio FK of the simulated joints."""
+        return self.model.tcp_pose(self.q())
+
+    def gripper_opening(self) -> float:
+        """Current opening of each finger (m); the jaw gap is twice this."""
+        return float(np.mean(self.world.joint_state(self._robot, self._fingers).position))
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def set_goal(self, pose: Pose) -> None:
+        """Hold the TCP at ``pose`` (world frame) from the next physics step on."""
+        if not isinstance(pose, Pose):
+            raise TypeError(f"goal must be a Pose, got {type(pose).__name__}")
+        self.goal = pose
+        # the rotation matrix once per goal, not once per physics step
+        self._goal_cache = (pose.position, pose.rotation)
+
+    def set_gripper(self, opening: float) -> None:
+        """Drive both fingers to ``opening`` (m each), force-limited (symmetric jaws)."""
+        desc = self.model.desc
+        lo, hi = sorted((desc.gripper_closed, desc.gripper_open))
+        if not np.isfinite(opening) or not lo <= opening <= hi:
+            raise SimError(f"gripper opening must be within [{lo}, {hi}] m, got {opening}")
+        self.gripper_target = float(opening)
+        c = self.gripper_cfg
+        n = len(self._fingers)
+        self.world.set_position_targets(
+            self._robot,
+            self._fingers,
+            np.full(n, opening),
+            np.full(n, c.force),
+            c.max_speed,
+            c.position_gain,
+        )
+
+    def open_gripper(self) -> None:
+        self.set_gripper(self.model.desc.gripper_open)
+
+    def close_gripper(self) -> None:
+        self.set_gripper(self.model.desc.gripper_closed)
+
+    def _update_damping(self, q: np.ndarray, jac: np.ndarray) -> None:
+        self._m_diag = self.model.mass_diagonal(q)
+        w, v = np.linalg.eigh(self.model.cartesian_inertia(q, jac))
+        a = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+        zs = self.gains.damping_ratio * self._sqrt_k
+        self._damping = a * zs[None, :] + zs[:, None] * a
+
+    def torque(self, update_damping: bool = False) -> np.ndarray:
+        """The impedance torques (N m) for the current simulated state."""
+        js = self.world.joint_state(self._robot, self._arm)
+        q, dq = js.position, js.velocity
+        e_pos, e_rot, jac, g = self.model.task_state(q, *self._goal_cache)
+        if update_damping:
+            self._update_damping(q, jac)
+        gains = self.gains
+        n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
+        if n_pos > gains.max_position_error:
+            e_pos *= gains.max_position_error / n_pos
+        if n_rot > gains.max_rotation_error:
+            e_rot *= gains.max_rotation_error / n_rot
+        wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
+        tau = jac.T @ wrench + g
+        below = self._lower_soft - q
+        above = q - self._upper_soft
+        if below.max() > 0.0 or above.max() > 0.0:
+            # one-sided spring-dampers near the joint limits, shaped by each joint's inertia
+            below, above = np.maximum(below, 0.0), np.maximum(above, 0.0)
+            w = gains.limit_frequency
+            zone = (below > 0) | (above > 0)
+            tau += self._m_diag * (w * w * (below - above) - 2.0 * w * dq * zone)
+        return np.clip(tau, -gains.max_torque, gains.max_torque)
+
+    def step(self, control_steps: int = 1) -> None:
+        """Advance ``control_steps`` control steps (each ``SimConfig.substeps`` physics steps)."""
+        every = self.gains.torque_every
+        n = self.world.cfg.substeps
+        for _ in range(control_steps):
+            for k in range(0, n, every):
+                self.world.set_torques(self._robot, self._arm, self.torque(k == 0))
+                self.world.step(min(every, n - k))
+
+    # -- snapshot state -----------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        return {"goal": self.goal.to_list(), "gripper_target": self.gripper_target}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.set_goal(Pose.from_list(state["goal"]))
+        self.gripper_target = float(state["gripper_target"])

@@ -1,0 +1,665 @@
+"""Procedural scenes as plain data: sampling, validation, JSON round-trip and URDF writing.
+
+A :class:`SceneSpec` is the complete, simulator-independent description of one scene: the
+table, the fixtures (shelves, bins) and the movable objects (boxes, cans, bottles). It is what a
+failure record stores so the exact scene can be rebuilt in another process before a physics
+snapshot is restored into it.
+
+Frames and units: metres, radians, kg/m^3, all in the robot base frame (z up, the table top at
+z = 0, +x away from the robot). A shelf's frame sits at the centre of its interior floor (top
+surface), x into the shelf; its open side faces -x. A bin's frame sits at the centre of its
+inner floor. Object positions are the centre of the object's bounding box.
+
+Geometry first: every fixture is a list of boxes, every object a primitive or a set of convex
+pieces (trimesh hulls), so collision shapes stay simple and deterministic in PyBullet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import trimesh
+import yourdfpy
+
+from rc_bullet.config import ConfigError, SceneConfig, from_dict, to_dict
+from rc_bullet.types import Pose, rpy_to_matrix
+
+FORMAT_VERSION = 1
+Layout = Literal["shelf", "cluttered-shelf", "pick-place"]
+LAYOUTS: tuple[str, ...] = ("shelf", "cluttered-shelf", "pick-place")
+Vec3 = tuple[float, float, float]
+RGBA = tuple[float, float, float, float]
+
+
+class SceneError(ValueError):
+    """A scene spec is malformed or physically impossible; the message says what and where."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Plain-data specs
+
+
+@dataclass(frozen=True)
+class BoxPiece:
+    """One box of a fixture: full ``size`` (m) and ``center`` in the fixture frame."""
+
+    size: Vec3
+    center: Vec3
+
+
+@dataclass(frozen=True)
+class Table:
+    """A static slab whose top surface is the plane z = 0."""
+
+    name: str = "table"
+    size: Vec3 = (1.6, 1.4, 0.05)
+    center_xy: tuple[float, float] = (0.35, 0.0)
+    rgba: RGBA = (0.55, 0.45, 0.35, 1.0)
+
+    def pieces(self) -> list[BoxPiece]:
+        return [BoxPiece(self.size, (0.0, 0.0, -self.size[2] / 2))]
+
+    def pose(self) -> Pose:
+        return Pose.from_xyz_rpy((*self.center_xy, 0.0))
+
+
+@dataclass(frozen=True)
+class Shelf:
+    """Five walls (floor, top, back, left, right), open towards -x of its frame.
+
+    ``interior`` is (depth along x, width along y, height along z) of the free space;
+    ``elevation`` raises the shelf's floor slab above the table on a solid pedestal.
+    """
+
+    name: str
+    position: tuple[float, float]
+    interior: Vec3
+    wall: float = 0.01
+    elevation: float = 0.0
+    yaw: float = 0.0
+    rgba: RGBA = (0.80, 0.78, 0.72, 1.0)
+
+    def pieces(self) -> list[BoxPiece]:
+        d, w, h = self.interior
+        t = self.wall
+        full_y = w + 2 * t
+        slab_x = (d + t, full_y)
+        cx = t / 2  # slabs run from the opening (x = -d/2) to the back of the back wall
+        out = [
+            BoxPiece((*slab_x, t), (cx, 0.0, -t / 2)),  # floor
+            BoxPiece((*slab_x, t), (cx, 0.0, h + t / 2)),  # top
+            BoxPiece((t, full_y, h), (d / 2 + t / 2, 0.0, h / 2)),  # back
+            BoxPiece((d, t, h), (0.0, w / 2 + t / 2, h / 2)),  # left (+y)
+            BoxPiece((d, t, h), (0.0, -(w / 2 + t / 2), h / 2)),  # right (-y)
+        ]
+        if self.elevation > 0:
+            out.append(BoxPiece((*slab_x, self.elevation), (cx, 0.0, -t - self.elevation / 2)))
+        return out
+
+    def pose(self) -> Pose:
+        return Pose.from_xyz_rpy((*self.position, self.elevation + self.wall), (0, 0, self.yaw))
+
+
+@dataclass(frozen=True)
+class Bin:
+    """An open box: a floor and four walls; ``inner`` is the free floor size (x, y)."""
+
+    name: str
+    position: tuple[float, float]
+    inner: tuple[float, float]
+    wall_height: float = 0.08
+    wall: float = 0.01
+    yaw: float = 0.0
+    rgba: RGBA = (0.45, 0.55, 0.70, 1.0)
+
+    def pieces(self) -> list[BoxPiece]:
+        lx, ly = self.inner
+        t, hw = self.wall, self.wall_height
+        return [
+            BoxPiece((lx + 2 * t, ly + 2 * t, t), (0.0, 0.0, -t / 2)),
+            BoxPiece((t, ly + 2 * t, hw), (lx / 2 + t / 2, 0.0, hw / 2)),
+            BoxPiece((t, ly + 2 * t, hw), (-(lx / 2 + t / 2), 0.0, hw / 2)),
+            BoxPiece((lx, t, hw), (0.0, ly / 2 + t / 2, hw / 2)),
+            BoxPiece((lx, t, hw), (0.0, -(ly / 2 + t / 2), hw / 2)),
+        ]
+
+    def pose(self) -> Pose:
+        return Pose.from_xyz_rpy((*self.position, self.wall), (0, 0, self.yaw))
+
+
+@dataclass(frozen=True)
+class BoxObject:
+    """A movable box: full ``size`` (x, y, z in its own frame), centre ``position``, ``yaw``."""
+
+    name: str
+    size: Vec3
+    position: Vec3
+    yaw: float = 0.0
+    density: float = 250.0
+    role: Literal["target", "clutter"] = "target"
+    rgba: RGBA = (0.85, 0.25, 0.20, 1.0)
+
+    @property
+    def height(self) -> float:
+        return self.size[2]
+
+    def footprint(self) -> np.ndarray:
+        hx, hy = self.size[0] / 2, self.size[1] / 2
+        return np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+
+
+@dataclass(frozen=True)
+class CylinderObject:
+    """A can-like upright cylinder; ``position`` is its centre."""
+
+    name: str
+    radius: float
+    height: float
+    position: Vec3
+    yaw: float = 0.0
+    density: float = 300.0
+    role: Literal["target", "clutter"] = "target"
+    rgba: RGBA = (0.75, 0.75, 0.80, 1.0)
+
+    @property
+    def size(self) -> Vec3:
+        return (2 * self.radius, 2 * self.radius, self.height)
+
+    def footprint(self) -> np.ndarray:
+        return _circle(self.radius)
+
+
+@dataclass(frozen=True)
+class BottleObject:
+    """A bottle-like body of two convex pieces: a shouldered body and a neck.
+
+    The body is a cylinder of ``radius`` up to 70 % of ``height``, tapering to ``neck_radius``
+    at 85 %; the neck continues to the full height. ``position`` is the bounding-box centre.
+    """
+
+    name: str
+    radius: float
+    height: float
+    neck_radius: float
+    position: Vec3
+    yaw: float = 0.0
+    density: float = 400.0
+    role: Literal["target", "clutter"] = "target"
+    rgba: RGBA = (0.95, 0.75, 0.15, 1.0)
+
+    @property
+    def size(self) -> Vec3:
+        return (2 * self.radius, 2 * self.radius, self.height)
+
+    def footprint(self) -> np.ndarray:
+        return _circle(self.radius)
+
+    def hulls(self) -> list[trimesh.Trimesh]:
+        """The two convex pieces, in the object frame (bounding-box centre at the origin)."""
+        h, r, rn = self.height, self.radius, self.neck_radius
+        ring = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+        circ = np.stack([np.cos(ring), np.sin(ring)], axis=1)
+
+        def disk(radius: float, z: float) -> np.ndarray:
+            return np.column_stack([radius * circ, np.full(len(circ), z - h / 2)])
+
+        body = np.vstack([disk(r, 0.0), disk(r, 0.70 * h), disk(rn, 0.85 * h)])
+        neck = np.vstack([disk(rn, 0.85 * h), disk(rn, h)])
+        return [trimesh.convex.convex_hull(body), trimesh.convex.convex_hull(neck)]
+
+
+Fixture = Shelf | Bin
+SceneObject = BoxObject | CylinderObject | BottleObject
+_FIXTURES: dict[str, type] = {"shelf": Shelf, "bin": Bin}
+_OBJECTS: dict[str, type] = {"box": BoxObject, "cylinder": CylinderObject, "bottle": BottleObject}
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """One complete scene. Body names are unique and are how the simulator addresses bodies."""
+
+    name: str
+    layout: Layout
+    table: Table
+    fixtures: tuple[Fixture, ...]
+    objects: tuple[SceneObject, ...]
+
+    def body_names(self) -> list[str]:
+        """Names in creation order (the order PyBullet bodies are created in)."""
+        return [self.table.name] + [f.name for f in self.fixtures] + [o.name for o in self.objects]
+
+    def fixture(self, name: str) -> Fixture:
+        for f in self.fixtures:
+            if f.name == name:
+                return f
+        raise KeyError(f"scene {self.name!r} has no fixture {name!r}")
+
+    def object(self, name: str) -> SceneObject:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise KeyError(f"scene {self.name!r} has no object {name!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        def tagged(kinds: dict[str, type], item: Any) -> dict[str, Any]:
+            kind = next(k for k, c in kinds.items() if isinstance(item, c))
+            return {"type": kind, **to_dict(item)}
+
+        return {
+            "format_version": FORMAT_VERSION,
+            "name": self.name,
+            "layout": self.layout,
+            "table": to_dict(self.table),
+            "fixtures": [tagged(_FIXTURES, f) for f in self.fixtures],
+            "objects": [tagged(_OBJECTS, o) for o in self.objects],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SceneSpec:
+        """Parse and validate; every problem is a :class:`SceneError` naming the field."""
+        if not isinstance(data, dict):
+            raise SceneError("scene spec: expected a JSON object")
+        data = dict(data)
+        version = data.pop("format_version", None)
+        if version != FORMAT_VERSION:
+            raise SceneError(
+                f"scene spec: format_version {version!r} is not supported "
+                f"(this rc_bullet reads {FORMAT_VERSION})"
+            )
+        expected = {"name", "layout", "table", "fixtures", "objects"}
+        if set(data) != expected:
+            raise SceneError(
+                f"scene spec: keys {sorted(data)} do not match the expected {sorted(expected)}"
+            )
+
+        def parse(kinds: dict[str, type], item: Any, where: str) -> Any:
+            if not isinstance(item, dict) or item.get("type") not in kinds:
+                raise SceneError(f"{where}: 'type' must be one of {sorted(kinds)}")
+            body = {k: v for k, v in item.items() if k != "type"}
+            return from_dict(kinds[item["type"]], body, where)
+
+        if not isinstance(data["name"], str) or data["layout"] not in LAYOUTS:
+            raise SceneError(
+                f"scene spec: name must be a string and layout one of {list(LAYOUTS)}, got "
+                f"{data['name']!r}, {data['layout']!r}"
+            )
+        if not isinstance(data["fixtures"], list) or not isinstance(data["objects"], list):
+            raise SceneError("scene spec: fixtures and objects must be lists")
+        try:
+            spec = cls(
+                name=data["name"],
+                layout=data["layout"],
+                table=from_dict(Table, data["table"], "table"),
+                fixtures=tuple(
+                    parse(_FIXTURES, f, f"fixtures[{i}]") for i, f in enumerate(data["fixtures"])
+                ),
+                objects=tuple(
+                    parse(_OBJECTS, o, f"objects[{i}]") for i, o in enumerate(data["objects"])
+                ),
+            )
+        except ConfigError as e:
+            raise SceneError(f"scene spec: {e}") from None
+        validate(spec)
+        return spec
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
+
+    @classmethod
+    def from_json(cls, text: str) -> SceneSpec:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise SceneError(f"scene spec: not valid JSON ({e})") from None
+        return cls.from_dict(data)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+
+
+def _circle(radius: float, n: int = 16) -> np.ndarray:
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return radius * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def _place(poly: np.ndarray, xy: tuple[float, float], yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return poly @ np.array([[c, s], [-s, c]]) + np.asarray(xy)
+
+
+def _overlap_2d(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    """Separating-axis test of two convex polygons; True if they overlap by more than ``tol``."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for ex, ey in edges:
+            axis = np.array([-ey, ex]) / math.hypot(ex, ey)
+            pa, pb = a @ axis, b @ axis
+            if pa.max() - tol <= pb.min() or pb.max() - tol <= pa.min():
+                return False
+    return True
+
+
+def _solids(spec: SceneSpec) -> list[tuple[str, np.ndarray, float, float]]:
+    """(label, world footprint polygon, z min, z max) of every fixture box and object."""
+    out = []
+    for f in spec.fixtures:
+        pose = f.pose()
+        for i, p in enumerate(f.pieces()):
+            hx, hy = p.size[0] / 2, p.size[1] / 2
+            rect = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) + np.array(p.center[:2])
+            z0 = pose.position[2] + p.center[2]
+            out.append(
+                (
+                    f"{f.name}[{i}]",
+                    _place(rect, pose.position[:2], f.yaw),
+                    z0 - p.size[2] / 2,
+                    z0 + p.size[2] / 2,
+                )
+            )
+    for o in spec.objects:
+        z = o.position[2]
+        out.append(
+            (
+                o.name,
+                _place(o.footprint(), o.position[:2], o.yaw),
+                z - o.height / 2,
+                z + o.height / 2,
+            )
+        )
+    return out
+
+
+def validate(spec: SceneSpec, tol: float = 1e-4) -> None:
+    """Raise :class:`SceneError` on impossible geometry.
+
+    Checks: unique, non-empty body names; positive sizes, densities and wall thicknesses; a
+    shelf's target object fits through its opening; no two solids (fixture walls, objects)
+    interpenetrate by more than ``tol`` (m); every object rests on or above the table.
+    """
+    names = spec.body_names()
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup or any(not n for n in names):
+        raise SceneError(f"scene {spec.name!r}: body names must be unique and non-empty: {dup}")
+    if any(s <= 0 for s in spec.table.size):
+        raise SceneError(f"scene {spec.name!r}: table size must be positive, got {spec.table.size}")
+    for f in spec.fixtures:
+        dims = f.interior if isinstance(f, Shelf) else (*f.inner, f.wall_height)
+        if any(s <= 0 for s in dims) or f.wall <= 0:
+            raise SceneError(f"{f.name}: sizes and wall thickness must be positive, got {dims}")
+        if isinstance(f, Shelf) and f.elevation < 0:
+            raise SceneError(f"{f.name}: elevation must be >= 0, got {f.elevation}")
+    for o in spec.objects:
+        if any(s <= 0 for s in o.size) or o.density <= 0:
+            raise SceneError(
+                f"{o.name}: size and density must be positive, got size {o.size}, "
+                f"density {o.density}"
+            )
+        if isinstance(o, BottleObject) and not 0 < o.neck_radius < o.radius:
+            raise SceneError(f"{o.name}: neck_radius must be in (0, radius)")
+        if o.position[2] - o.height / 2 < -tol:
+            raise SceneError(
+                f"{o.name}: its bottom (z = {o.position[2] - o.height / 2:.3f} m) "
+                "is below the table top"
+            )
+    shelves = [f for f in spec.fixtures if isinstance(f, Shelf)]
+    targets = [o for o in spec.objects if o.role == "target"]
+    for shelf in shelves:
+        d, w, h = shelf.interior
+        for o in targets:
+            # the object goes in upright: its height under the shelf's, its footprint inside
+            small, large = sorted(o.size[:2])
+            if o.height >= h or small >= w or large >= max(d, w):
+                raise SceneError(
+                    f"{o.name} (size {tuple(round(s, 4) for s in o.size)}) does not fit through "
+                    f"the opening of {shelf.name} (depth {d}, width {w}, height {h})"
+                )
+    solids = _solids(spec)
+    for i in range(len(solids)):
+        for j in range(i + 1, len(solids)):
+            na, pa, za0, za1 = solids[i]
+            nb, pb, zb0, zb1 = solids[j]
+            if na.split("[")[0] == nb.split("[")[0]:
+                continue  # pieces of one fixture touch by construction
+            if min(za1, zb1) - max(za0, zb0) > tol and _overlap_2d(pa, pb, tol):
+                raise SceneError(f"scene {spec.name!r}: {na} and {nb} overlap")
+
+
+# ---------------------------------------------------------------------------------------------
+# Sampling
+
+
+def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    return round(float(rng.uniform(*lo_hi)), 5)
+
+
+def _jitter(rng: np.random.Generator, xy: tuple[float, float], j: tuple[float, float]):
+    return (
+        round(xy[0] + float(rng.uniform(-j[0], j[0])), 5),
+        round(xy[1] + float(rng.uniform(-j[1], j[1])), 5),
+    )
+
+
+def sample_scene(
+    rng: np.random.Generator,
+    layout: Layout = "shelf",
+    cfg: SceneConfig | None = None,
+    name: str = "scene",
+) -> SceneSpec:
+    """Draw a valid scene of ``layout`` from ``rng``; the same generator state, the same spec."""
+    if layout not in LAYOUTS:
+        raise SceneError(f"unknown layout {layout!r}; choose one of {list(LAYOUTS)}")
+    cfg = cfg or SceneConfig()
+    table = Table()
+    if layout == "pick-place":
+        fixtures, objects = _sample_pick_place(rng, cfg)
+    else:
+        fixtures, objects = _sample_shelf(rng, cfg, clutter=layout == "cluttered-shelf")
+    spec = SceneSpec(name=name, layout=layout, table=table, fixtures=fixtures, objects=objects)
+    validate(spec)
+    return spec
+
+
+def _sample_shelf(rng: np.random.Generator, cfg: SceneConfig, clutter: bool):
+    shelf = Shelf(
+        name="shelf",
+        position=_jitter(rng, cfg.shelf_xy, cfg.shelf_jitter),
+        interior=(cfg.shelf_depth, cfg.shelf_width, _u(rng, cfg.shelf_height)),
+        wall=cfg.shelf_wall,
+        elevation=cfg.shelf_elevation,
+    )
+    bx, by = _jitter(rng, cfg.box_xy, cfg.box_jitter)
+    target: SceneObject
+    if cfg.target_shape == "box":
+        size = cfg.box_size
+        target = BoxObject("box", size, (bx, by, size[2] / 2), 0.0, _u(rng, cfg.box_density))
+    elif cfg.target_shape == "can":
+        r, h = _u(rng, cfg.can_radius), _u(rng, cfg.can_height)
+        target = CylinderObject("can", r, h, (bx, by, h / 2), 0.0, _u(rng, (250.0, 350.0)))
+    else:
+        r, h = _u(rng, cfg.bottle_radius), _u(rng, cfg.bottle_height)
+        target = BottleObject("bottle", r, h, round(0.4 * r, 5), (bx, by, h / 2))
+    objects: list[SceneObject] = [target]
+    if clutter:
+        floor_z = shelf.elevation + shelf.wall
+        sides = [1.0, -1.0]
+        for k in range(cfg.clutter_count):
+            w, h = _u(rng, cfg.clutter_width), _u(rng, cfg.clutter_height)
+            local_xy = (_u(rng, cfg.clutter_x), sides[k % 2] * _u(rng, cfg.clutter_y))
+            c, s = math.cos(shelf.yaw), math.sin(shelf.yaw)
+            x = shelf.position[0] + c * local_xy[0] - s * local_xy[1]
+            y = shelf.position[1] + s * local_xy[0] + c * local_xy[1]
+            objects.append(
+                BoxObject(
+                    f"clutter{k}",
+                    (w, cfg.clutter_thickness, h),
+                    (round(x, 5), round(y, 5), round(floor_z + h / 2, 5)),
+                    shelf.yaw,
+                    _u(rng, cfg.clutter_density),
+                    role="clutter",
+                    rgba=(0.25, 0.55, 0.30, 1.0),
+                )
+            )
+    return (shelf,), tuple(objects)
+
+
+def _sample_pick_place(rng: np.random.Generator, cfg: SceneConfig):
+    inner = (cfg.bin_outer[0] - 2 * cfg.bin_wall, cfg.bin_outer[1] - 2 * cfg.bin_wall)
+    source = Bin("source_bin", cfg.source_bin_xy, inner, cfg.bin_wall_height, cfg.bin_wall)
+    target = Bin(
+        "target_bin",
+        cfg.target_bin_xy,
+        inner,
+        cfg.bin_wall_height,
+        cfg.bin_wall,
+        rgba=(0.40, 0.65, 0.45, 1.0),
+    )
+    m = cfg.bread_margin
+    half = (inner[0] / 2 - m, inner[1] / 2 - m)
+    if min(half) <= 0:
+        raise SceneError(f"bread_margin {m} leaves no room in a bin of inner size {inner}")
+    x = cfg.source_bin_xy[0] + float(rng.uniform(-half[0], half[0]))
+    y = cfg.source_bin_xy[1] + float(rng.uniform(-half[1], half[1]))
+    yaw = float(rng.uniform(-np.pi, np.pi))
+    size = cfg.bread_size
+    bread = BoxObject(
+        "bread",
+        size,
+        (round(x, 5), round(y, 5), round(cfg.bin_wall + size[2] / 2, 5)),
+        round(yaw, 5),
+        _u(rng, cfg.bread_density),
+        rgba=(0.80, 0.60, 0.30, 1.0),
+    )
+    return (source, target), (bread,)
+
+
+# ---------------------------------------------------------------------------------------------
+# URDF writing
+
+
+def _origin(center: Vec3, rpy: Vec3 = (0.0, 0.0, 0.0)) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = rpy_to_matrix(*rpy)
+    t[:3, 3] = center
+    return t
+
+
+def _material(name: str, rgba: RGBA) -> yourdfpy.Material:
+    return yourdfpy.Material(name=f"{name}_color", color=yourdfpy.Color(rgba=np.array(rgba)))
+
+
+def _box_inertia(m: float, size: Vec3) -> np.ndarray:
+    x, y, z = size
+    return np.diag([m * (y * y + z * z) / 12, m * (x * x + z * z) / 12, m * (x * x + y * y) / 12])
+
+
+def _fixture_robot(name: str, pieces: list[BoxPiece], rgba: RGBA) -> yourdfpy.Robot:
+    mat = _material(name, rgba)
+    visuals, collisions = [], []
+    for i, p in enumerate(pieces):
+        geom = yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(p.size)))
+        visuals.append(yourdfpy.Visual(f"{name}_v{i}", _origin(p.center), geom, mat))
+        collisions.append(yourdfpy.Collision(f"{name}_c{i}", _origin(p.center), geom))
+    # mass 0: a static body in PyBullet; still a valid URDF for yourdfpy and urdfdom
+    inertial = yourdfpy.Inertial(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
+    link = yourdfpy.Link(name=name, inertial=inertial, visuals=visuals, collisions=collisions)
+    return yourdfpy.Robot(name=name, links=[link], materials=[mat])
+
+
+def _object_robot(obj: SceneObject, mesh_dir: Path) -> yourdfpy.Robot:
+    mat = _material(obj.name, obj.rgba)
+    if isinstance(obj, BoxObject):
+        geoms = [yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(obj.size)))]
+        mass = obj.density * float(np.prod(obj.size))
+        com, inertia = np.zeros(3), _box_inertia(mass, obj.size)
+    elif isinstance(obj, CylinderObject):
+        geoms = [
+            yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=obj.radius, length=obj.height))
+        ]
+        mass = obj.density * math.pi * obj.radius**2 * obj.height
+        ixx = mass * (3 * obj.radius**2 + obj.height**2) / 12
+        com, inertia = np.zeros(3), np.diag([ixx, ixx, mass * obj.radius**2 / 2])
+    else:
+        hulls = obj.hulls()
+        geoms = []
+        for i, hull in enumerate(hulls):
+            fname = f"{obj.name}_hull{i}.obj"
+            (mesh_dir / fname).write_text(trimesh.exchange.obj.export_obj(hull, header=None))
+            geoms.append(yourdfpy.Geometry(mesh=yourdfpy.Mesh(filename=fname)))
+        whole = trimesh.util.concatenate(hulls)
+        whole.density = obj.density
+        mass = float(obj.density * sum(h.volume for h in hulls))
+        com = np.asarray(whole.center_mass)
+        inertia = obj.density * sum(
+            (h.moment_inertia_frame(_origin(tuple(com))) for h in hulls), np.zeros((3, 3))
+        )
+    visuals = [yourdfpy.Visual(f"{obj.name}_v{i}", np.eye(4), g, mat) for i, g in enumerate(geoms)]
+    colls = [yourdfpy.Collision(f"{obj.name}_c{i}", np.eye(4), g) for i, g in enumerate(geoms)]
+    # rounded so that float dust (1e-21 products of inertia) does not reach the files
+    inertial = yourdfpy.Inertial(
+        origin=_origin(tuple(np.round(com, 9))), mass=round(mass, 9), inertia=np.round(inertia, 12)
+    )
+    link = yourdfpy.Link(name=obj.name, inertial=inertial, visuals=visuals, collisions=colls)
+    return yourdfpy.Robot(name=obj.name, links=[link], materials=[mat])
+
+
+def body_pose(spec: SceneSpec, name: str) -> Pose:
+    """World placement (base frame) of body ``name`` as built by :func:`write_urdfs`."""
+    if name == spec.table.name:
+        return spec.table.pose()
+    for f in spec.fixtures:
+        if f.name == name:
+            return f.pose()
+    o = spec.object(name)
+    return Pose.from_xyz_rpy(o.position, (0.0, 0.0, o.yaw))
+
+
+def is_static(spec: SceneSpec, name: str) -> bool:
+    return name == spec.table.name or any(f.name == name for f in spec.fixtures)
+
+
+def write_urdfs(spec: SceneSpec, out_dir: str | Path) -> dict[str, Path]:
+    """Write one URDF per body (and mesh files) into ``out_dir``; returns name -> URDF path.
+
+    Bodies are written at the origin; :func:`body_pose` gives where to place them. The same
+    spec always gives byte-identical files.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    robots = [_fixture_robot(spec.table.name, spec.table.pieces(), spec.table.rgba)]
+    robots += [_fixture_robot(f.name, f.pieces(), f.rgba) for f in spec.fixtures]
+    robots += [_object_robot(o, out) for o in spec.objects]
+    paths = {}
+    for robot in robots:
+        path = out / f"{robot.name}.urdf"
+        xml = yourdfpy.URDF(
+            robot=robot,
+            build_scene_graph=False,
+            load_meshes=False,
+            filename_handler=yourdfpy.filename_handler_null,
+        )
+        atomic_write_bytes(path, xml.write_xml_string())
+        paths[robot.name] = path
+    return paths
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename: never half a file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,191 @@
+"""Small records shared by every module, and the one place quaternion conventions live.
+
+Conventions used throughout rc_bullet:
+
+- Positions in metres, angles in radians, forces in newtons, torques in newton-metres.
+- Quaternions are ``(x, y, z, w)`` (PyBullet's order). Pinocchio's ``SE3`` is converted
+  through rotation matrices, never through its own quaternion order.
+- A :class:`Pose` is the placement of a frame in its parent (usually the world): ``p_parent =
+  R @ p_child + position``. ``a @ b`` composes placements the way ``oMa * aMb`` does in Pinocchio.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+
+def _vec(x: object, n: int, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(x)}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    return a
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion ``(x, y, z, w)``."""
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix (Shepperd's method)."""
+    r = np.asarray(r, dtype=float)
+    t = np.trace(r)
+    if t > 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    cr, sr, cp, sp, cy, sy = (
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(yaw),
+        np.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def rotation_log(r: np.ndarray) -> np.ndarray:
+    """Axis-angle vector (rad) of a rotation matrix: the SO(3) logarithm."""
+    cos = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-7:
+        return 0.5 * w
+    if np.pi - angle < 1e-4:
+        # Near pi the antisymmetric part vanishes; take the axis from the symmetric part.
+        k = int(np.argmax(np.diag(r)))
+        axis = (r[:, k] + np.eye(3)[k]) / np.sqrt(2.0 * (1.0 + r[k, k]))
+        return angle * axis
+    return angle / (2.0 * np.sin(angle)) * w
+
+
+def rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> float:
+    """Angle (rad) of the rotation taking frame ``a`` to frame ``b``."""
+    cos = (np.trace(np.asarray(r_a).T @ np.asarray(r_b)) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """A rigid placement: ``position`` (m, 3) and unit ``quat`` ``(x, y, z, w)``.
+
+    ``==`` is exact equality of both arrays (no tolerance).
+    """
+
+    position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    quat: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+
+    def __post_init__(self) -> None:
+        q = _vec(self.quat, 4, "Pose.quat")
+        n = np.linalg.norm(q)
+        if not 0.9 < n < 1.1:
+            raise ValueError(f"Pose.quat must be a unit quaternion (x, y, z, w), got norm {n:.3f}")
+        object.__setattr__(self, "position", _vec(self.position, 3, "Pose.position"))
+        object.__setattr__(self, "quat", q / n)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Pose):
+            return NotImplemented
+        return bool(
+            np.array_equal(self.position, other.position) and np.array_equal(self.quat, other.quat)
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays inside
+
+    @classmethod
+    def from_matrix(cls, rotation: np.ndarray, position: np.ndarray) -> Pose:
+        return cls(position=np.asarray(position, dtype=float), quat=matrix_to_quat(rotation))
+
+    @classmethod
+    def from_xyz_rpy(cls, xyz: tuple[float, float, float], rpy=(0.0, 0.0, 0.0)) -> Pose:
+        return cls.from_matrix(rpy_to_matrix(*rpy), np.asarray(xyz, dtype=float))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_matrix(self.quat)
+
+    def homogeneous(self) -> np.ndarray:
+        t = np.eye(4)
+        t[:3, :3] = self.rotation
+        t[:3, 3] = self.position
+        return t
+
+    def __matmul__(self, other: Pose) -> Pose:
+        r = self.rotation
+        return Pose.from_matrix(r @ other.rotation, self.position + r @ other.position)
+
+    def inverse(self) -> Pose:
+        rt = self.rotation.T
+        return Pose.from_matrix(rt, -rt @ self.position)
+
+    def to_list(self) -> list[float]:
+        """``[x, y, z, qx, qy, qz, qw]``: the JSON form."""
+        return [float(v) for v in (*self.position, *self.quat)]
+
+    @classmethod
+    def from_list(cls, values: list[float]) -> Pose:
+        v = _vec(values, 7, "pose [x, y, z, qx, qy, qz, qw]")
+        return cls(position=v[:3], quat=v[3:])
+
+
+class IKResult(NamedTuple):
+    """Outcome of :meth:`rc_bullet.robot.ArmModel.ik`.
+
+    ``q`` (rad, 6) is the last iterate, inside the joint limits; ``success`` is true only if the
+    position error (m) and rotation error (rad) are both within the requested tolerance.
+    """
+
+    q: np.ndarray
+    success: bool
+    iterations: int
+    position_error: float
+    rotation_error: float
+
+
+class Wrench(NamedTuple):
+    """A force (N, 3) and torque (N m, 3), expressed in the frame named by the producer."""
+
+    force: np.ndarray
+    torque: np.ndarray
+
+
+class JointState(NamedTuple):
+    """Positions (rad or m), velocities (rad/s or m/s) and applied efforts of a set of joints."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray

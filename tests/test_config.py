@@ -1,0 +1,60 @@
+import math
+
+import pytest
+
+from rc_bullet.config import (
+    ConfigError,
+    ImpedanceConfig,
+    SceneConfig,
+    SimConfig,
+    from_dict,
+    load_yaml,
+    to_dict,
+)
+
+
+def test_unknown_key_is_an_error_naming_it():
+    with pytest.raises(ConfigError, match="stiffnes_position"):
+        from_dict(ImpedanceConfig, {"stiffnes_position": 10.0})
+
+
+@pytest.mark.parametrize(
+    "data, match",
+    [
+        ({"stiffness_position": "high"}, "expected a number"),
+        ({"stiffness_position": math.nan}, "finite"),
+        ({"stiffness_position": -1.0}, "positive"),
+        ({"torque_every": 1.5}, "integer"),
+    ],
+)
+def test_bad_values_are_errors(data, match):
+    with pytest.raises(ConfigError, match=match):
+        from_dict(ImpedanceConfig, data)
+
+
+def test_control_step_must_be_whole_physics_steps():
+    assert SimConfig().substeps == 12
+    with pytest.raises(ConfigError, match="integer"):
+        SimConfig(time_step=1 / 240, control_hz=7.0)
+    with pytest.raises(ConfigError, match="1/240"):
+        SimConfig(time_step=1 / 100)
+
+
+def test_yaml_round_trip_with_overrides(tmp_path):
+    path = tmp_path / "scene.yaml"
+    path.write_text("shelf_height: [0.22, 0.25]\ntarget_shape: can\n")
+    cfg = load_yaml(SceneConfig, path, {"clutter_count": 1})
+    assert cfg.shelf_height == (0.22, 0.25) and cfg.target_shape == "can"
+    assert cfg.clutter_count == 1
+    assert from_dict(SceneConfig, to_dict(cfg)) == cfg
+
+
+def test_yaml_errors_name_the_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("target_shape: sphere\n")
+    with pytest.raises(ConfigError, match="sphere"):
+        load_yaml(SceneConfig, bad)
+    with pytest.raises(ConfigError, match="not found"):
+        load_yaml(SceneConfig, tmp_path / "missing.yaml")
+    with pytest.raises(ConfigError, match=r"low 0\.3 > high 0\.2"):
+        SceneConfig(shelf_height=(0.3, 0.2))

@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""Benchmarks of the world layer, printed as ratios measured in the same run.
+
+1. Control steps/s through the wrapper + impedance controller vs raw ``stepSimulation`` of
+   the same scene (free-space motion; goal >= 0.85).
+2. A reset into a recorded state of a different scene: pooled worlds + ``restoreState`` vs
+   rebuilding the world (goal <= 10 ms median, bit-exact).
+3. IK solve time.
+
+Usage: ``python tools/bench.py [--repeats N] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+from rc_bullet.control import ArmController
+from rc_bullet.robot import ArmModel
+from rc_bullet.scene import sample_scene
+from rc_bullet.sim import World, WorldPool, max_state_difference, physics_state
+from rc_bullet.types import Pose
+
+
+def bench_control(n_control: int) -> dict:
+    spec = sample_scene(np.random.default_rng(0), "shelf")
+    with World(spec) as world:
+        ctl = ArmController(world)
+        home = world.save()
+        goal = Pose(ctl.goal.position + np.array([0.0, 0.15, -0.10]), ctl.goal.quat)
+        ctl.set_goal(goal)
+        t = time.perf_counter()
+        ctl.step(n_control)
+        wrapped = n_control / (time.perf_counter() - t)
+        world.restore(home)
+        # the baseline: bare PyBullet holding the arm in free space with fixed gravity torques
+        # (the least any torque-controlled loop does), no wrapper, no control law
+        client, sub = world.client, world.cfg.substeps
+        rid = world.body(world.robot)
+        arm = world.joint_indices(world.robot, ctl.model.desc.arm_joints)
+        hold = ctl.model.gravity(ctl.q()).tolist()
+        torque_mode = 1  # pybullet.TORQUE_CONTROL; tools never import pybullet themselves
+        t = time.perf_counter()
+        for _ in range(n_control * sub):
+            client.setJointMotorControlArray(rid, arm, torque_mode, forces=hold)
+            client.stepSimulation()
+        raw = n_control / (time.perf_counter() - t)
+        # where the time goes, per physics step
+        k = 2000
+        t = time.perf_counter()
+        for _ in range(k):
+            ctl.torque()
+        law_us = (time.perf_counter() - t) / k * 1e6
+    return {
+        "control_steps_per_s": wrapped,
+        "raw_control_steps_per_s": raw,
+        "ratio": wrapped / raw,
+        "law_us_per_physics_step": law_us,
+        "raw_us_per_physics_step": 1e6 / (raw * sub),
+    }
+
+
+def bench_reset(repeats: int) -> dict:
+    rng = np.random.default_rng(1)
+    specs = [
+        sample_scene(rng, layout, name=f"s{i}")
+        for i, layout in enumerate(("shelf", "cluttered-shelf", "pick-place", "shelf"))
+    ]
+    pool = WorldPool()
+    snaps, refs = [], []
+    for spec in specs:
+        world = pool.get(spec)
+        ctl = ArmController(world)
+        ctl.set_goal(Pose(ctl.goal.position + np.array([0.05, 0.05, -0.1]), ctl.goal.quat))
+        ctl.step(5)
+        snaps.append((spec, world.save()))
+        ctl.step(2)
+        refs.append(physics_state(world))
+    pooled, rebuilt, worst = [], [], 0.0
+    for i in range(repeats):
+        spec, snap = snaps[i % len(snaps)]  # always a different scene than the last reset
+        t = time.perf_counter()
+        world = pool.get(spec)
+        world.restore(snap)
+        pooled.append(time.perf_counter() - t)
+        world.components["controller"].step(2)
+        worst = max(worst, max_state_difference(refs[i % len(snaps)], physics_state(world)))
+    for i in range(max(4, repeats // 10)):
+        spec, snap = snaps[i % len(snaps)]
+        t = time.perf_counter()
+        fresh = World(spec)
+        ArmController(fresh)
+        rebuilt.append(time.perf_counter() - t)
+        fresh.close()
+    pool.close()
+    p, r = statistics.median(pooled) * 1e3, statistics.median(rebuilt) * 1e3
+    return {
+        "pooled_reset_ms_median": p,
+        "rebuild_ms_median": r,
+        "speedup": r / p,
+        "max_replay_difference": worst,
+    }
+
+
+def bench_ik(n: int) -> dict:
+    arm = ArmModel()
+    rng = np.random.default_rng(2)
+    home = np.array(arm.desc.home)
+    times, ok = [], 0
+    for _ in range(n):
+        target = arm.tcp_pose(np.clip(home + rng.uniform(-0.5, 0.5, 6), arm.lower, arm.upper))
+        t = time.perf_counter()
+        res = arm.ik(target, home, rng=rng)
+        times.append(time.perf_counter() - t)
+        ok += res.success
+    return {"ik_ms_median": statistics.median(times) * 1e3, "ik_success": ok / n}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    res = {
+        "control": bench_control(args.repeats),
+        "reset": bench_reset(args.repeats),
+        "ik": bench_ik(max(20, args.repeats // 4)),
+    }
+    if args.json:
+        print(json.dumps(res))
+        return
+    c, r, k = res["control"], res["reset"], res["ik"]
+    print(
+        f"control: {c['control_steps_per_s']:.0f} control steps/s with impedance vs "
+        f"{c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.85); "
+        f"law {c['law_us_per_physics_step']:.1f} us vs physics "
+        f"{c['raw_us_per_physics_step']:.1f} us per physics step"
+    )
+    print(
+        f"reset into another scene: pooled {r['pooled_reset_ms_median']:.3f} ms vs rebuild "
+        f"{r['rebuild_ms_median']:.1f} ms median -> {r['speedup']:.0f}x (goal <= 10 ms); "
+        f"max replay difference {r['max_replay_difference']:.1e}"
+    )
+    print(f"ik: {k['ik_ms_median']:.2f} ms median, success {k['ik_success']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
