@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import tempfile
@@ -11,21 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rc_bullet.config import ConfigError, SceneConfig, from_dict, load_yaml
+from rc_bullet.config import ConfigError, SceneConfig, load_yaml
 from rc_bullet.scene import LAYOUTS, SceneError
 
 
 def _scene_config(args: argparse.Namespace) -> SceneConfig:
     cfg = load_yaml(SceneConfig, args.config) if args.config else SceneConfig()
-    if getattr(args, "shape", None):
-        cfg = from_dict(SceneConfig, {**_fields(cfg), "target_shape": args.shape})
-    return cfg
-
-
-def _fields(cfg: SceneConfig) -> dict:
-    from rc_bullet.config import to_dict
-
-    return to_dict(cfg)
+    return dataclasses.replace(cfg, target_shape=args.shape) if args.shape else cfg
 
 
 def cmd_scenes(args: argparse.Namespace) -> int:
