@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from rc_bullet.assets import RobotDescription, assista
 from rc_bullet.config import IKConfig
-from rc_bullet.types import IKResult, Pose, rotation_log
+from rc_bullet.types import IKResult, Pose
 
 
 class ModelError(ValueError):
@@ -164,14 +164,13 @@ class ArmModel:
             pin.framesForwardKinematics(m, d, q)
             cur = d.oMf[self.tcp_id]
             pos_err = float(np.linalg.norm(cur.translation - goal.translation))
-            rot_err = float(np.linalg.norm(rotation_log(goal.rotation.T @ cur.rotation)))
+            rot_err = float(np.linalg.norm(pin.log3(goal.rotation.T @ cur.rotation)))
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.rotation_tolerance:
                 return IKResult(q, True, it - 1, pos_err, rot_err)
-            err = pin.log6(goal.actInv(cur)).vector
+            delta = goal.actInv(cur)
+            err = pin.log6(delta).vector
             # d err / dq = Jlog6(err) J_local(q)
-            jac = pin.Jlog6(goal.actInv(cur)) @ pin.computeFrameJacobian(
-                m, d, q, self.tcp_id, pin.LOCAL
-            )
+            jac = pin.Jlog6(delta) @ pin.computeFrameJacobian(m, d, q, self.tcp_id, pin.LOCAL)
             # Levenberg-Marquardt damping grows with the error so far-off starts stay stable
             lam = damp + 1e-3 * float(err @ err) * np.eye(6)
             dq = -cfg.step * jac.T @ np.linalg.solve(jac @ jac.T + lam, err)

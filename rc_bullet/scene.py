@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -629,7 +627,8 @@ def write_urdfs(spec: SceneSpec, out_dir: str | Path) -> dict[str, Path]:
     """Write one URDF per body (and mesh files) into ``out_dir``; returns name -> URDF path.
 
     Bodies are written at the origin; :func:`body_pose` gives where to place them. The same
-    spec always gives byte-identical files.
+    spec always gives byte-identical files. Not atomic by itself: callers write into a fresh
+    directory (a world's private temp dir, or a batch assembled aside and renamed).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -645,21 +644,6 @@ def write_urdfs(spec: SceneSpec, out_dir: str | Path) -> dict[str, Path]:
             load_meshes=False,
             filename_handler=yourdfpy.filename_handler_null,
         )
-        atomic_write_bytes(path, xml.write_xml_string())
+        path.write_bytes(xml.write_xml_string())
         paths[robot.name] = path
     return paths
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename: never half a file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

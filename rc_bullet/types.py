@@ -78,21 +78,6 @@ def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-def rotation_log(r: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (rad) of a rotation matrix: the SO(3) logarithm."""
-    cos = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    if angle < 1e-7:
-        return 0.5 * w
-    if np.pi - angle < 1e-4:
-        # Near pi the antisymmetric part vanishes; take the axis from the symmetric part.
-        k = int(np.argmax(np.diag(r)))
-        axis = (r[:, k] + np.eye(3)[k]) / np.sqrt(2.0 * (1.0 + r[k, k]))
-        return angle * axis
-    return angle / (2.0 * np.sin(angle)) * w
-
-
 def rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> float:
     """Angle (rad) of the rotation taking frame ``a`` to frame ``b``."""
     cos = (np.trace(np.asarray(r_a).T @ np.asarray(r_b)) - 1.0) / 2.0
