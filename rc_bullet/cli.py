@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rc_bullet.config import ConfigError, SceneConfig, load_yaml
+from rc_bullet.config import TASKS, ConfigError, SceneConfig, TaskConfig, load_yaml
 from rc_bullet.scene import LAYOUTS, SceneError
 
 
@@ -49,7 +49,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from rc_bullet.types import Pose, rotation_angle
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rc_bullet_demo_"))
-    print(f"[1/3] generating one scene of each layout (seed {args.seed}) in {out}")
+    print(f"[1/4] generating one scene of each layout (seed {args.seed}) in {out}")
     specs = []
     for layout in LAYOUTS:
         manifest = generate_scenes(1, args.seed, out / layout, layout)
@@ -59,7 +59,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from rc_bullet.scene import SceneSpec
 
     spec = SceneSpec.from_dict(specs[0]["spec"])
-    print("[2/3] impedance control: 10 random TCP goals around home, 2 s each")
+    print("[2/4] impedance control: 10 random TCP goals around home, 2 s each")
     rng = np.random.default_rng(args.seed)
     with World(spec) as world:
         ctl = ArmController(world)
@@ -85,7 +85,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"      max error {err[:, 0].max():.2f} mm / {err[:, 1].max():.2f} deg; "
             f"{400 / wall:.0f} control steps/s"
         )
-        print("[3/3] snapshot: save, 100 control steps, restore, replay")
+        print("[3/4] snapshot: save, 100 control steps, restore, replay")
         world.restore(home)
         ctl.set_goal(Pose(ctl.goal.position + np.array([0.0, 0.1, -0.15]), ctl.goal.quat))
         snap = world.save()
@@ -99,7 +99,119 @@ def cmd_demo(args: argparse.Namespace) -> int:
             ctl.step(1)
             diff = max(diff, max_state_difference(ref, physics_state(world)))
         print(f"      max replay difference {diff:.1e} (0 = bit-identical)")
-    return 0 if diff == 0.0 else 1
+
+    from rc_bullet.discovery import discover, verify
+    from rc_bullet.rollout import run_nominal
+    from rc_bullet.tasks import make_task
+
+    print("[4/4] shelf task: nominal plan on 10 episodes, then 3 failures recorded and verified")
+    with make_task("shelf") as task:
+        nominal = run_nominal(task, 10, args.seed)
+    print(f"      nominal success {nominal['success_rate']:.0%}; failures {nominal['failures']}")
+    manifest = discover("shelf", 3, args.seed, out / "failures")
+    check = verify(out / "failures")
+    print(
+        f"      {manifest['failures']} failures ({manifest['counts']}) in {manifest['runs']} runs "
+        f"-> {out / 'failures'}; {check['restored']}/{check['records']} restore bit-exact"
+    )
+    ok = diff == 0.0 and check["restored"] == check["records"]
+    return 0 if ok else 1
+
+
+def _task_config(args: argparse.Namespace) -> TaskConfig | None:
+    return load_yaml(TaskConfig, args.config) if args.config else None
+
+
+def _progress(label: str, total: int, quiet: bool):
+    """A one-line progress counter on stderr (stdout stays clean for --json)."""
+    start = time.perf_counter()
+
+    def show(done: int, extra: str = "") -> None:
+        if quiet:
+            return
+        rate = done / max(time.perf_counter() - start, 1e-9)
+        end = "\n" if done >= total else ""
+        print(f"\r{label}: {done}/{total} {extra} ({rate:.1f}/s)", end=end, file=sys.stderr)
+
+    return show
+
+
+def cmd_nominal(args: argparse.Namespace) -> int:
+    from rc_bullet.rollout import run_nominal
+    from rc_bullet.tasks import make_task
+
+    show = _progress(f"nominal {args.task}", args.episodes, args.quiet)
+    with make_task(args.task, _task_config(args)) as task:
+        summary = run_nominal(task, args.episodes, args.seed, lambda i, _: show(i + 1))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"{args.task}: nominal success {summary['success_rate']:.1%} over "
+            f"{args.episodes} episodes (seed {args.seed}); failures {summary['failures']}"
+        )
+    return 0
+
+
+def cmd_discover(args: argparse.Namespace) -> int:
+    from rc_bullet.discovery import discover
+
+    show = _progress(f"discover {args.task}", args.failures, args.quiet)
+    manifest = discover(
+        args.task,
+        args.failures,
+        args.seed,
+        args.out,
+        _task_config(args),
+        progress=lambda n, runs: show(n, f"failures after {runs} runs"),
+    )
+    if not args.quiet:
+        print(file=sys.stderr)
+    out = {"task": args.task, "failures": manifest["failures"], "runs": manifest["runs"]}
+    out["out"] = str(args.out)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"recorded {manifest['failures']} failures in {manifest['runs']} runs "
+            f"({manifest['counts']}) -> {args.out}"
+        )
+    return 0 if manifest["failures"] == args.failures else 1
+
+
+def cmd_failures_verify(args: argparse.Namespace) -> int:
+    from rc_bullet.discovery import DatasetError, verify
+
+    try:
+        result = verify(args.dir)
+    except DatasetError as e:
+        print(f"rc-bullet failures verify: {e}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(
+            f"{result['restored']}/{result['records']} records restored bit-exact; "
+            f"max state error {result['max_state_error']:.1e}"
+        )
+    return 0 if result["restored"] == result["records"] else 1
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from rc_bullet.tasks import make_task
+    from rc_bullet.video import record_episode, write_png, write_video
+
+    with make_task(args.task, _task_config(args)) as task:
+        frames, outcome = record_episode(task, args.seed, args.episode, every=args.every)
+    if args.out.suffix.lower() == ".png":
+        write_png(frames[len(frames) // 2], args.out)  # mid-episode: the robot at work
+    else:
+        write_video(frames, args.out)
+    print(
+        f"{args.task} seed {args.seed} episode {args.episode}: {outcome}; "
+        f"{len(frames)} frames -> {args.out}"
+    )
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -126,6 +238,40 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-preview", action="store_true", help="skip the PNG previews")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_scenes)
+
+    def task_args(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--task", choices=TASKS, required=True)
+        q.add_argument("--seed", type=int, required=True)
+        q.add_argument("--config", type=Path, default=None, help="YAML file of TaskConfig keys")
+
+    n = sub.add_parser("nominal", help="nominal success rate over fresh random episodes")
+    task_args(n)
+    n.add_argument("--episodes", type=int, required=True)
+    n.add_argument("--json", action="store_true", help="print one JSON object")
+    n.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    n.set_defaults(func=cmd_nominal)
+
+    dc = sub.add_parser("discover", help="record nominal failures into a dataset")
+    task_args(dc)
+    dc.add_argument("--failures", type=int, required=True, help="failures to record")
+    dc.add_argument("--out", type=Path, required=True, help="new dataset directory")
+    dc.add_argument("--json", action="store_true", help="print one JSON object")
+    dc.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    dc.set_defaults(func=cmd_discover)
+
+    fl = sub.add_parser("failures", help="failure datasets")
+    fsub = fl.add_subparsers(dest="failures_command", required=True)
+    fv = fsub.add_parser("verify", help="restore every record and check it is bit-exact")
+    fv.add_argument("dir", type=Path)
+    fv.add_argument("--json", action="store_true", help="print one JSON object")
+    fv.set_defaults(func=cmd_failures_verify)
+
+    r = sub.add_parser("render", help="render a nominal episode headless (.gif, .mp4, .png)")
+    task_args(r)
+    r.add_argument("--out", type=Path, required=True)
+    r.add_argument("--episode", type=int, default=0, help="episode index within the seed")
+    r.add_argument("--every", type=int, default=2, help="control steps per frame")
+    r.set_defaults(func=cmd_render)
     return p
 
 
@@ -133,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, SceneError, FileExistsError, FileNotFoundError) as e:
+    except (ConfigError, SceneError, FileExistsError, FileNotFoundError, ValueError) as e:
         print(f"rc-bullet {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -259,12 +259,12 @@ class SceneConfig:
     shelf_depth: float = 0.20
     shelf_wall: float = 0.01
     shelf_elevation: float = 0.0
-    shelf_xy: tuple[float, float] = (0.62, 0.25)
+    shelf_xy: tuple[float, float] = (0.90, 0.20)
     shelf_jitter: tuple[float, float] = (0.03, 0.03)
     # the object to be shelved, on the table
     box_size: tuple[float, float, float] = (0.12, 0.04, 0.16)
     box_density: Range = (200.0, 300.0)
-    box_xy: tuple[float, float] = (0.50, -0.15)
+    box_xy: tuple[float, float] = (0.74, -0.15)
     box_jitter: tuple[float, float] = (0.03, 0.03)
     target_shape: typing.Literal["box", "can", "bottle"] = "box"
     can_radius: Range = (0.030, 0.035)
@@ -277,17 +277,18 @@ class SceneConfig:
     clutter_width: Range = (0.10, 0.12)
     clutter_height: Range = (0.12, 0.14)
     clutter_density: Range = (150.0, 250.0)
-    clutter_y: Range = (0.075, 0.10)
+    clutter_y: Range = (0.045, 0.07)
     clutter_x: Range = (-0.01, 0.03)
     # pick-place: two robosuite-sized bins and a bread-like box
     bin_outer: tuple[float, float] = (0.39, 0.49)
     bin_wall: float = 0.01
     bin_wall_height: float = 0.08
-    source_bin_xy: tuple[float, float] = (0.45, -0.27)
-    target_bin_xy: tuple[float, float] = (0.45, 0.27)
+    source_bin_xy: tuple[float, float] = (0.55, -0.26)
+    target_bin_xy: tuple[float, float] = (0.55, 0.26)
     bread_size: tuple[float, float, float] = (0.08, 0.06, 0.06)
     bread_density: Range = (120.0, 180.0)
-    bread_margin: float = 0.05
+    # least clearance (m) between the bread's footprint and the source bin's inner walls
+    bread_margin: float = 0.005
 
     RANGES: typing.ClassVar[tuple[str, ...]] = (
         "shelf_height",
@@ -315,3 +316,83 @@ class SceneConfig:
                 raise ConfigError(f"SceneConfig.{f.name} must not be negative, got {v}")
             if f.name in self.RANGES and v[0] > v[1]:
                 raise ConfigError(f"SceneConfig.{f.name}: low {v[0]} > high {v[1]}")
+
+
+TaskName = typing.Literal["pick-place", "shelf", "cluttered-shelf"]
+TASKS: tuple[str, ...] = typing.get_args(TaskName)
+
+
+@dataclasses.dataclass(frozen=True)
+class DetectorConfig:
+    """When the failure detector stops the robot.
+
+    ``force_threshold`` (N) bounds the external force at the wrist F/T sensor (the reading less
+    the gripper's own weight); ``None`` takes the task's default (the paper's 50 N for
+    pick-place, 30 N for the shelves). ``missed_opening`` (m per finger): a closed gripper
+    narrower than this holds nothing. ``drop_distance`` (m): a held object this far from where
+    it sat in the hand is dropped. ``slip_angle`` (rad): a collision while the held object has
+    turned this much in the hand is a collision-slip. ``topple_angle`` (rad): a clutter object
+    tilted this much is toppled; ``fall_angle`` (rad): an unheld target tilted this much fell.
+    """
+
+    force_threshold: float | None = None
+    missed_opening: float = 0.004
+    drop_distance: float = 0.05
+    slip_angle: float = math.radians(10.0)
+    topple_angle: float = math.radians(20.0)
+    fall_angle: float = math.radians(45.0)
+
+    def __post_init__(self) -> None:
+        _positive(self, "missed_opening", "drop_distance", "slip_angle", "topple_angle")
+        _positive(self, "fall_angle")
+        if self.force_threshold is not None and not self.force_threshold > 0:
+            raise ConfigError(
+                f"DetectorConfig.force_threshold must be > 0, got {self.force_threshold}"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class SkillConfig:
+    """How nominal skills move: TCP speed (m/s), turn rate (rad/s), settling and budgets.
+
+    A move interpolates the impedance goal at ``speed``/``turn_rate`` and then waits up to
+    ``settle_steps`` control steps for the TCP to come within ``position_tolerance`` (m) and
+    ``rotation_tolerance`` (rad). ``gripper_steps`` control steps are given to each gripper
+    command. ``budget`` (control steps) terminates a skill that has not finished.
+    """
+
+    speed: float = 0.15
+    turn_rate: float = 1.0
+    settle_steps: int = 15
+    position_tolerance: float = 0.005
+    rotation_tolerance: float = math.radians(3.0)
+    gripper_steps: int = 12
+    budget: int = 200
+
+    def __post_init__(self) -> None:
+        _positive(self, "speed", "turn_rate", "settle_steps", "position_tolerance")
+        _positive(self, "rotation_tolerance", "gripper_steps", "budget")
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """One task: its scenes, robot gains, skills, detector and observation noise.
+
+    ``obs_noise_std`` (m, x/y/z) is the Gaussian noise on the observed target position
+    (shelf tasks; the paper's 0 / 1 / 2 cm), resampled every ``noise_period`` control steps
+    (20 = once a second at 20 Hz). ``None`` takes the task's default (no noise for pick-place).
+    """
+
+    scene: SceneConfig = SceneConfig()
+    sim: SimConfig = SimConfig()
+    impedance: ImpedanceConfig = ImpedanceConfig()
+    gripper: GripperConfig = GripperConfig()
+    detector: DetectorConfig = DetectorConfig()
+    skills: SkillConfig = SkillConfig()
+    obs_noise_std: tuple[float, float, float] | None = None
+    noise_period: int = 20
+
+    def __post_init__(self) -> None:
+        _positive(self, "noise_period")
+        if self.obs_noise_std is not None and any(s < 0 for s in self.obs_noise_std):
+            raise ConfigError(f"TaskConfig.obs_noise_std must be >= 0, got {self.obs_noise_std}")

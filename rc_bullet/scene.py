@@ -519,13 +519,23 @@ def _sample_pick_place(rng: np.random.Generator, cfg: SceneConfig):
         cfg.bin_wall,
         rgba=(0.40, 0.65, 0.45, 1.0),
     )
-    m = cfg.bread_margin
+    m, size = cfg.bread_margin, cfg.bread_size
     half = (inner[0] / 2 - m, inner[1] / 2 - m)
-    if min(half) <= 0:
+    if min(half) <= max(size[:2]) / 2:
         raise SceneError(f"bread_margin {m} leaves no room in a bin of inner size {inner}")
-    x = cfg.source_bin_xy[0] + float(rng.uniform(-half[0], half[0]))
-    y = cfg.source_bin_xy[1] + float(rng.uniform(-half[1], half[1]))
-    yaw = float(rng.uniform(-np.pi, np.pi))
+    # uniform over the poses whose footprint keeps the margin to every wall (rejection)
+    for _ in range(1000):
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+        ex = (c * size[0] + s * size[1]) / 2  # half extents of the rotated footprint
+        ey = (s * size[0] + c * size[1]) / 2
+        dx = float(rng.uniform(-half[0], half[0]))
+        dy = float(rng.uniform(-half[1], half[1]))
+        if abs(dx) + ex <= half[0] and abs(dy) + ey <= half[1]:
+            break
+    else:  # pragma: no cover - needs an absurd margin, rejected above
+        raise SceneError("could not place the bread in its bin")
+    x, y = cfg.source_bin_xy[0] + dx, cfg.source_bin_xy[1] + dy
     size = cfg.bread_size
     bread = BoxObject(
         "bread",

@@ -33,7 +33,7 @@ import numpy as np
 from rc_bullet.assets import RobotDescription, assista
 from rc_bullet.config import SimConfig, to_dict
 from rc_bullet.scene import SceneSpec, body_pose, is_static, write_urdfs
-from rc_bullet.types import JointState, Pose, Wrench
+from rc_bullet.types import JointState, Pose, Wrench, quat_to_matrix
 
 
 @contextlib.contextmanager
@@ -346,6 +346,11 @@ class World:
         s = self._client.getLinkState(self.body(body), idx, computeForwardKinematics=True)
         return Pose(np.array(s[4]), np.array(s[5]))
 
+    def mass(self, body: str, link: str | None = None) -> float:
+        """Mass (kg) of ``body``'s ``link`` (its base link when ``None``)."""
+        idx = -1 if link is None else self.link(body, link)
+        return float(self._client.getDynamicsInfo(self.body(body), idx)[0])
+
     def contact_force(self, body: str, other: str | None = None, link: str | None = None) -> float:
         """Sum of contact normal forces (N) on ``body`` (or its ``link``), optionally only
         against ``other``, from the last physics step."""
@@ -369,14 +374,21 @@ class World:
     def _link_name(self, body: str, idx: int) -> str:
         return next(k for k, v in self._links[body].items() if v == idx)
 
-    def joint_wrench(self, body: str, joint: str) -> Wrench:
+    def joint_wrench(self, body: str, joint: str, world_frame: bool = False) -> Wrench:
         """Reaction wrench of a joint with its force/torque sensor enabled (N, N m).
 
         For the robot's F/T joint this is the wrist wrench: the gripper's weight and inertia
-        plus whatever the gripper touches, in the joint frame (the flange frame).
+        plus whatever the gripper touches, in the joint frame (the child link's frame at the
+        joint), or rotated into the world frame with ``world_frame``.
         """
-        r = self._client.getJointState(self.body(body), self.joint(body, joint))[2]
-        return Wrench(np.array(r[:3]), np.array(r[3:]))
+        bid, j = self.body(body), self.joint(body, joint)
+        r = self._client.getJointState(bid, j)[2]
+        force, torque = np.array(r[:3]), np.array(r[3:])
+        if world_frame:
+            quat = self._client.getLinkState(bid, j, computeForwardKinematics=True)[5]
+            rot = quat_to_matrix(np.array(quat))
+            force, torque = rot @ force, rot @ torque
+        return Wrench(force, torque)
 
     # -- commands -----------------------------------------------------------------------------
 
@@ -592,28 +604,49 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def read_checked_manifest(
+    meta_file: Path,
+    version: int,
+    error: type[Exception],
+    what: str,
+    files: tuple[str, ...] | None = None,
+) -> dict[str, Any]:
+    """Read a JSON manifest with a ``format_version`` and a ``sha256`` map (relative path ->
+    digest), and check every listed file (``files``, or all of the map) against it.
+
+    Raises ``error`` naming the file that is missing, corrupt, truncated or altered.
+    """
+    try:
+        meta = json.loads(meta_file.read_text())
+    except FileNotFoundError:
+        raise error(f"{meta_file}: missing (not a {what}?)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise error(f"{meta_file}: corrupt ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format_version") != version:
+        raise error(f"{meta_file}: unsupported {what} format")
+    sums = meta.get("sha256", {})
+    for rel in sorted(sums) if files is None else files:
+        fp = meta_file.parent / rel
+        if not fp.is_file():
+            raise error(f"{fp}: missing")
+        if _sha256(fp) != sums.get(rel):
+            raise error(f"{fp}: checksum mismatch (truncated or altered)")
+    return meta
+
+
 def load_snapshot(path: str | Path) -> DiskSnapshot:
     """Read and verify a snapshot directory written by :meth:`World.save_to_disk`.
 
     Raises :class:`SnapshotError` naming the file that is missing, truncated or altered.
     """
     path = Path(path)
-    meta_file = path / "snapshot.json"
-    try:
-        meta = json.loads(meta_file.read_text())
-    except FileNotFoundError:
-        raise SnapshotError(f"{meta_file}: missing (not a snapshot directory?)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SnapshotError(f"{meta_file}: corrupt ({e})") from None
-    if not isinstance(meta, dict) or meta.get("format_version") != SNAPSHOT_FORMAT:
-        raise SnapshotError(f"{meta_file}: unsupported snapshot format")
-    sums = meta.get("sha256", {})
-    for f in _SNAPSHOT_FILES:
-        fp = path / f
-        if not fp.is_file():
-            raise SnapshotError(f"{fp}: missing")
-        if _sha256(fp) != sums.get(f):
-            raise SnapshotError(f"{fp}: checksum mismatch (truncated or altered)")
+    meta = read_checked_manifest(
+        path / "snapshot.json",
+        SNAPSHOT_FORMAT,
+        SnapshotError,
+        "snapshot directory",
+        _SNAPSHOT_FILES,
+    )
     from rc_bullet.scene import SceneError, SceneSpec
 
     try:
@@ -698,5 +731,6 @@ __all__ = [
     "load_snapshot",
     "max_state_difference",
     "physics_state",
+    "read_checked_manifest",
     "scene_key",
 ]

@@ -11,6 +11,7 @@ Conventions used throughout rc_bullet:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -82,6 +83,20 @@ def rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> float:
     """Angle (rad) of the rotation taking frame ``a`` to frame ``b``."""
     cos = (np.trace(np.asarray(r_a).T @ np.asarray(r_b)) - 1.0) / 2.0
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
+    """Unit quaternion (xyzw) a fraction ``s`` along the shorter arc from ``q0`` to ``q1``."""
+    q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+    d = float(q0 @ q1)
+    if d < 0.0:
+        q1, d = -q1, -d
+    if d > 0.9995:  # nearly equal: linear interpolation is exact enough and stable
+        q = q0 + s * (q1 - q0)
+    else:
+        theta = math.acos(d)
+        q = (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+    return q / np.linalg.norm(q)
 
 
 @dataclass(frozen=True, eq=False)
@@ -174,3 +189,39 @@ class JointState(NamedTuple):
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+
+
+class FailureEvent(NamedTuple):
+    """What the failure detector saw when it stopped the robot.
+
+    ``type`` is one of :data:`rc_bullet.detect.FAILURE_TYPES`; ``skill`` names the skill that
+    was running ("" outside a skill, e.g. during a recovery primitive); ``control_step`` counts
+    control steps since the episode began; ``detail`` is a human-readable measurement.
+    """
+
+    type: str
+    skill: str
+    control_step: int
+    detail: str
+
+
+class SkillOutcome(NamedTuple):
+    """How one run of a nominal skill ended.
+
+    ``status``: "done" (all its phases ran), "goal" (the task goal held early), "failed"
+    (the detector fired) or "budget" (its step budget ran out). ``steps``: control steps used.
+    """
+
+    skill: str
+    status: str
+    steps: int
+
+
+class PlanResult(NamedTuple):
+    """A nominal plan (suffix) run to its end: task success, the failure if any, per-skill
+    outcomes and the control steps simulated."""
+
+    success: bool
+    failure: FailureEvent | None
+    outcomes: tuple[SkillOutcome, ...]
+    steps: int

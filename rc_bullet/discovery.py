@@ -1,0 +1,293 @@
+"""Failure discovery: run the nominal plan from random starts, record every detected failure.
+
+A dataset is a directory::
+
+    manifest.json          format, task, seed, counts, the 80/20 split, SHA-256 of every file
+    trajectories.npz       the nominal runs: observations every few control steps and at every
+                           skill start, with skill ids, run ids and run outcomes
+    failures/0000/         one recorded failure: the world snapshot (scene.json, state.bullet,
+                           python_state.json, snapshot.json), record.json (type, skill,
+                           observation, ...) and state.npz (the physics state, for verify)
+
+Plain formats only (JSON, NPZ, .bullet). The directory is assembled under a hidden sibling
+and renamed into place, so an interrupted run leaves nothing that loads.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rc_bullet.config import TaskConfig, from_dict, to_dict
+from rc_bullet.rollout import episode_rng
+from rc_bullet.scene import SceneSpec
+from rc_bullet.sim import (
+    DiskSnapshot,
+    SnapshotError,
+    load_snapshot,
+    max_state_difference,
+    read_checked_manifest,
+)
+from rc_bullet.sim import physics_state as _physics_state
+from rc_bullet.skills import run_plan
+from rc_bullet.tasks import Task, make_task
+
+DATASET_FORMAT = 1
+RECORD_EVERY = 5  # control steps between recorded trajectory states
+TRAIN_FRACTION = 0.8
+
+
+class DatasetError(ValueError):
+    """A failure dataset is missing, corrupt or altered; the message names the file."""
+
+
+@dataclass(frozen=True)
+class FailureRecord:
+    """One recorded failure of a dataset (see :class:`FailureDataset`)."""
+
+    id: str
+    type: str
+    skill: str
+    path: Path
+
+    def load(self) -> tuple[SceneSpec, DiskSnapshot]:
+        snap = load_snapshot(self.path)
+        return snap.scene, snap
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=1, sort_keys=True))
+
+
+def discover(
+    task_name: str,
+    failures: int,
+    seed: int,
+    out: str | Path,
+    cfg: TaskConfig | None = None,
+    max_runs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Run the nominal plan on fresh episodes until ``failures`` failures are recorded or
+    ``max_runs`` (default ``5 * failures``) runs are spent; write the dataset to ``out``.
+
+    Returns the manifest. Deterministic per ``seed``: the same call writes the same bytes.
+    """
+    if failures < 1:
+        raise ValueError(f"failures must be >= 1, got {failures}")
+    out = Path(out)
+    if out.exists():
+        raise FileExistsError(f"{out} already exists; refusing to overwrite a dataset")
+    max_runs = 5 * failures if max_runs is None else max_runs
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp"))
+    try:
+        manifest = _discover_into(task_name, failures, seed, tmp, cfg, max_runs, progress)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return manifest
+
+
+def _discover_into(
+    task_name: str,
+    failures: int,
+    seed: int,
+    root: Path,
+    cfg: TaskConfig | None,
+    max_runs: int,
+    progress: Callable[[int, int], None] | None,
+) -> dict[str, Any]:
+    task = make_task(task_name, cfg)
+    trace: dict[str, list] = {k: [] for k in ("obs", "skill", "run", "step")}
+    starts: dict[str, list] = {k: [] for k in ("obs", "skill", "run")}
+    skill_ids = {name: i for i, name in enumerate(task.skill_names)}
+    state = {"run": 0, "skill": ""}
+
+    def observe(t: Task) -> None:
+        if t.current_skill != state["skill"]:
+            state["skill"] = t.current_skill
+            if t.current_skill:
+                starts["obs"].append(t.observation())
+                starts["skill"].append(skill_ids[t.current_skill])
+                starts["run"].append(state["run"])
+        if t.steps % RECORD_EVERY == 0:
+            trace["obs"].append(t.observation())
+            trace["skill"].append(skill_ids.get(t.current_skill, -1))
+            trace["run"].append(state["run"])
+            trace["step"].append(t.steps)
+
+    task.observers.append(observe)
+    records: list[dict[str, Any]] = []
+    run_success, run_failure, run_scene = [], [], []
+    runs = 0
+    try:
+        while len(records) < failures and runs < max_runs:
+            state["run"], state["skill"] = runs, ""
+            task.reset(episode_rng(seed, runs))
+            result = run_plan(task)
+            run_success.append(result.success)
+            run_failure.append(result.failure.type if result.failure else "")
+            run_scene.append(task.scene.to_json())
+            if result.failure is not None:
+                rid = f"{len(records):04d}"
+                rec_dir = root / "failures" / rid
+                task.world.save_to_disk(rec_dir)
+                np.savez(rec_dir / "state.npz", **_physics_state(task.world))
+                f = result.failure
+                record = {
+                    "id": rid,
+                    "run": runs,
+                    "type": f.type,
+                    "skill": f.skill,
+                    "control_step": f.control_step,
+                    "detail": f.detail,
+                    "observation": task.observation().tolist(),
+                    "obs_fields": [list(x) for x in task.obs_fields],
+                    "skills_done": [o.skill for o in result.outcomes[:-1]],
+                }
+                _write_json(rec_dir / "record.json", record)
+                records.append(record)
+            runs += 1
+            if progress is not None:
+                progress(len(records), runs)
+    finally:
+        task.close()
+
+    def arr(values: list, dtype: Any, width: int | None = None) -> np.ndarray:
+        if not values:
+            return np.zeros((0, width) if width else (0,), dtype=dtype)
+        return np.asarray(values, dtype=dtype)
+
+    d = task.obs_size
+    np.savez(
+        root / "trajectories.npz",
+        obs=arr(trace["obs"], float, d),
+        obs_skill=arr(trace["skill"], np.int64),
+        obs_run=arr(trace["run"], np.int64),
+        obs_step=arr(trace["step"], np.int64),
+        start_obs=arr(starts["obs"], float, d),
+        start_skill=arr(starts["skill"], np.int64),
+        start_run=arr(starts["run"], np.int64),
+        run_success=arr(run_success, bool),
+        run_failure=arr(run_failure, "U16"),
+    )
+    ids = [r["id"] for r in records]
+    order = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,))).permutation(
+        len(ids)
+    )
+    n_train = round(TRAIN_FRACTION * len(ids))
+    split = {
+        "train": sorted(ids[i] for i in order[:n_train]),
+        "test": sorted(ids[i] for i in order[n_train:]),
+    }
+    files = sorted(p for p in root.rglob("*") if p.is_file())
+    manifest = {
+        "format_version": DATASET_FORMAT,
+        "task": task_name,
+        "seed": seed,
+        "runs": runs,
+        "failures": len(records),
+        "nominal_successes": int(sum(run_success)),
+        "counts": dict(sorted(Counter(r["type"] for r in records).items())),
+        "skill_names": list(task.skill_names),
+        "obs_fields": [list(x) for x in task.obs_fields],
+        "task_config": to_dict(task.cfg),
+        "records": [{"id": r["id"], "type": r["type"], "skill": r["skill"]} for r in records],
+        "split": split,
+        "sha256": {p.relative_to(root).as_posix(): _sha256(p) for p in files},
+    }
+    _write_json(root / "manifest.json", manifest)
+    for p in [*files, root / "manifest.json"]:
+        with open(p, "rb") as fh:
+            os.fsync(fh.fileno())
+    return manifest
+
+
+class FailureDataset:
+    """A failure dataset read back from disk, every file's checksum verified.
+
+    Raises :class:`DatasetError` naming the first file that is missing, truncated or altered.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        manifest = read_checked_manifest(
+            self.path / "manifest.json", DATASET_FORMAT, DatasetError, "failure dataset"
+        )
+        self.manifest = manifest
+        self.task_name: str = manifest["task"]
+        self.task_config = from_dict(TaskConfig, manifest["task_config"])
+        self.records = [
+            FailureRecord(r["id"], r["type"], r["skill"], self.path / "failures" / r["id"])
+            for r in manifest["records"]
+        ]
+        self.split: dict[str, list[str]] = manifest["split"]
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def subset(self, part: str) -> list[FailureRecord]:
+        """The records of split ``part`` ("train" or "test"; "all" for every record)."""
+        if part == "all":
+            return list(self.records)
+        if part not in self.split:
+            raise KeyError(f"no split {part!r}; splits: {sorted(self.split)} or 'all'")
+        ids = set(self.split[part])
+        return [r for r in self.records if r.id in ids]
+
+    def trajectories(self) -> dict[str, np.ndarray]:
+        with np.load(self.path / "trajectories.npz") as z:
+            return {k: z[k] for k in z.files}
+
+
+def verify(path: str | Path) -> dict[str, Any]:
+    """Restore every record in a fresh task and compare with its saved state.
+
+    Returns ``{"records", "restored", "max_state_error"}``; ``restored`` counts the records
+    that came back bit-exact (physics and Python-side state). Never writes into ``path``.
+    """
+    ds = FailureDataset(path)
+    task = make_task(ds.task_name, ds.task_config)
+    restored, worst = 0, 0.0
+    try:
+        for rec in ds.records:
+            try:
+                scene, snap = rec.load()
+            except SnapshotError as e:
+                raise DatasetError(str(e)) from None
+            task.restore(snap, scene)
+            with np.load(rec.path / "state.npz") as z:
+                saved = {k: z[k] for k in z.files}
+            err = max_state_difference(saved, _physics_state(task.world))
+            python_same = task.world._python_state() == snap.python_state
+            worst = max(worst, err)
+            restored += int(err == 0.0 and python_same)
+    finally:
+        task.close()
+    return {"records": len(ds.records), "restored": restored, "max_state_error": worst}
+
+
+__all__ = [
+    "DATASET_FORMAT",
+    "DatasetError",
+    "FailureDataset",
+    "FailureRecord",
+    "discover",
+    "verify",
+]

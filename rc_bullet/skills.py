@@ -1,0 +1,180 @@
+"""Nominal skills as options, and the primitive end-effector moves.
+
+A skill is a small state machine over the impedance controller: at its start it computes a
+list of phases from what the task *observes* (never from privileged state), then runs them one
+by one. Every control step goes through :meth:`rc_bullet.tasks.Task.control_step`, which runs
+the failure detector, so a skill ends on the first failure, early on the task goal, or when
+its step budget (its termination) is spent. A skill keeps no state between runs, so any suffix
+of a plan can be started from any state: that suffix is an RC *nominal option*.
+
+Phases:
+
+- :class:`Move`: interpolate the TCP goal to a pose at the configured speed, then settle.
+- :class:`Grip`: command a finger opening and wait for the fingers.
+- :class:`Wait`: hold the current goal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from rc_bullet.types import PlanResult, Pose, SkillOutcome, rotation_angle, slerp
+
+if TYPE_CHECKING:
+    from rc_bullet.tasks.base import Task
+
+
+@dataclass(frozen=True)
+class Move:
+    """Move the TCP to ``pose`` (world frame); ``speed`` (m/s) overrides the skill speed."""
+
+    pose: Pose
+    speed: float | None = None
+
+
+@dataclass(frozen=True)
+class Grip:
+    """Drive each finger to ``opening`` (m) and wait the configured gripper steps."""
+
+    opening: float
+
+
+@dataclass(frozen=True)
+class Wait:
+    """Hold the current goal for ``steps`` control steps."""
+
+    steps: int
+
+
+Phase = Move | Grip | Wait
+
+
+class Skill(Protocol):
+    """A nominal skill: a name, phases computed from the observation, a sub-goal test."""
+
+    name: str
+
+    def phases(self, task: Task) -> list[Phase]: ...
+
+    def achieved(self, task: Task) -> bool: ...
+
+
+class _Stop(Exception):
+    def __init__(self, status: str) -> None:
+        self.status = status
+
+
+def run_skill(task: Task, skill: Skill) -> SkillOutcome:
+    """Run one skill from the current state until done, goal, failure or budget."""
+    cfg = task.cfg.skills
+    start = task.steps
+    task.current_skill = skill.name
+    budget_end = start + cfg.budget
+
+    def tick() -> None:
+        if task.control_step() is not None:
+            raise _Stop("failed")
+        if task.goal_reached():
+            raise _Stop("goal")
+        if task.steps >= budget_end:
+            raise _Stop("budget")
+
+    ctl = task.controller
+    try:
+        for phase in skill.phases(task):
+            if isinstance(phase, Move):
+                a, b = ctl.goal, phase.pose
+                dist = float(np.linalg.norm(b.position - a.position))
+                turn = rotation_angle(a.rotation, b.rotation)
+                speed = phase.speed or cfg.speed
+                n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
+                for k in range(1, n + 1):
+                    s = k / n
+                    ctl.set_goal(
+                        Pose(a.position + (b.position - a.position) * s, slerp(a.quat, b.quat, s))
+                    )
+                    tick()
+                ctl.set_goal(b)
+                for _ in range(cfg.settle_steps):
+                    tcp = ctl.tcp_pose()
+                    if (
+                        np.linalg.norm(tcp.position - b.position) <= cfg.position_tolerance
+                        and rotation_angle(tcp.rotation, b.rotation) <= cfg.rotation_tolerance
+                    ):
+                        break
+                    tick()
+            elif isinstance(phase, Grip):
+                ctl.set_gripper(phase.opening)
+                for _ in range(cfg.gripper_steps):
+                    tick()
+            else:
+                for _ in range(phase.steps):
+                    tick()
+        status = "goal" if task.goal_reached() else "done"
+    except _Stop as stop:
+        status = stop.status
+    task.current_skill = ""
+    return SkillOutcome(skill.name, status, task.steps - start)
+
+
+def run_plan(task: Task, first: int = 0) -> PlanResult:
+    """Run the plan suffix from skill ``first`` to its end (an RC nominal option).
+
+    Stops early on a detected failure or the goal; a skill that ends on its budget hands over
+    to the next one, as the plan would. Success is the task's goal test at the end.
+    """
+    plan = task.plan()
+    if not 0 <= first < len(plan):
+        raise IndexError(f"plan suffix {first} out of range: the plan has {len(plan)} skills")
+    start = task.steps
+    outcomes = []
+    for skill in plan[first:]:
+        out = run_skill(task, skill)
+        outcomes.append(out)
+        if out.status in ("failed", "goal"):
+            break
+    return PlanResult(task.goal_reached(), task.failure, tuple(outcomes), task.steps - start)
+
+
+# -- primitives -------------------------------------------------------------------------------
+
+PRIMITIVE_NAMES = (
+    "+x", "-x", "+y", "-y", "+z", "-z", "+roll", "-roll", "+pitch", "-pitch", "+yaw", "-yaw",
+)  # fmt: skip
+
+
+def primitive_target(tcp_goal: Pose, index: int, step: float, turn: float) -> Pose:
+    """The goal pose of primitive ``index`` from ``tcp_goal``, in the END-EFFECTOR frame.
+
+    Indices 0-5 translate by ``step`` (m) along the TCP's own +x, -x, +y, -y, +z, -z; 6-11
+    rotate by ``turn`` (rad) about its own x (roll), y (pitch), z (yaw), + then -.
+    """
+    if not 0 <= index < len(PRIMITIVE_NAMES):
+        raise IndexError(f"primitive index {index} out of range 0..{len(PRIMITIVE_NAMES) - 1}")
+    axis, sign = divmod(index, 2)
+    sgn = -1.0 if sign else 1.0
+    if axis < 3:
+        local = np.zeros(3)
+        local[axis] = sgn * step
+        return Pose(tcp_goal.position + tcp_goal.rotation @ local, tcp_goal.quat)
+    rpy = [0.0, 0.0, 0.0]
+    rpy[axis - 3] = sgn * turn
+    delta = Pose.from_xyz_rpy((0.0, 0.0, 0.0), tuple(rpy))
+    return tcp_goal @ delta
+
+
+__all__ = [
+    "PRIMITIVE_NAMES",
+    "Grip",
+    "Move",
+    "Phase",
+    "Skill",
+    "Wait",
+    "primitive_target",
+    "run_plan",
+    "run_skill",
+]

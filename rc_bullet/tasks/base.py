@@ -1,0 +1,287 @@
+"""The task base class: one scene per episode, the robot, the detector and the observation.
+
+A task owns the episode: it samples a scene from a seeded generator, builds (or reuses) the
+world of that scene, and advances control steps through :meth:`Task.control_step`, which
+resamples the observation noise and runs the failure detector. Its Python-side state (step and
+action counters, the noise generator and sample, the last failure, the detector's grasp) is a
+registered world component, so snapshots restore it with the physics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from rc_bullet.config import TaskConfig
+from rc_bullet.control import ArmController
+from rc_bullet.detect import FailureDetector
+from rc_bullet.robot import ArmModel
+from rc_bullet.scene import Layout, SceneSpec, sample_scene
+from rc_bullet.sim import DiskSnapshot, Snapshot, World
+from rc_bullet.skills import Skill
+from rc_bullet.types import FailureEvent, Pose
+
+ObsField = tuple[str, int, str]  # name, size, unit
+
+
+@dataclass
+class _Slot:
+    world: World
+    controller: ArmController
+    detector: FailureDetector
+    pristine: Snapshot
+
+
+class Task:
+    """Base class of the three tasks; subclasses set the class attributes and fill in
+    :meth:`plan`, :meth:`goal_reached` and :meth:`_observe`.
+
+    Args:
+        cfg: the task configuration (``None`` fields take the task's defaults).
+        max_worlds: worlds kept alive, one per scene (1 for fresh episodes; more when resets
+            jump between the scenes of a failure dataset).
+    """
+
+    name: ClassVar[str]
+    layout: ClassVar[Layout]
+    skill_names: ClassVar[tuple[str, ...]]
+    default_force_threshold: ClassVar[float]
+    default_noise_std: ClassVar[tuple[float, float, float]] = (0.0, 0.0, 0.0)
+    start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
+
+    def __init__(self, cfg: TaskConfig | None = None, max_worlds: int = 1) -> None:
+        cfg = cfg or TaskConfig()
+        det = cfg.detector
+        if det.force_threshold is None:
+            det = dataclasses.replace(det, force_threshold=self.default_force_threshold)
+        noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
+        self.cfg = dataclasses.replace(cfg, detector=det, obs_noise_std=noise)
+        if max_worlds < 1:
+            raise ValueError("max_worlds must be >= 1")
+        self.max_worlds = max_worlds
+        self._slots: OrderedDict[str, _Slot] = OrderedDict()
+        self._model: ArmModel | None = None
+        self.control_hz = self.cfg.sim.control_hz
+        self._slot: _Slot | None = None
+        self.builds = 0
+        # called after every control step (e.g. to record trajectories); not snapshot state
+        self.observers: list[Callable[[Task], None]] = []
+        self._clear_episode_state(np.random.default_rng(0))
+
+    # -- episode lifecycle ---------------------------------------------------------------------
+
+    @property
+    def obs_fields(self) -> tuple[ObsField, ...]:
+        """(name, size, unit) of each observation field, in order."""
+        raise NotImplementedError
+
+    @property
+    def obs_size(self) -> int:
+        return sum(n for _, n, _ in self.obs_fields)
+
+    @property
+    def world(self) -> World:
+        if self._slot is None:
+            raise RuntimeError("call reset() first")
+        return self._slot.world
+
+    @property
+    def controller(self) -> ArmController:
+        if self._slot is None:
+            raise RuntimeError("call reset() first")
+        return self._slot.controller
+
+    @property
+    def detector(self) -> FailureDetector:
+        if self._slot is None:
+            raise RuntimeError("call reset() first")
+        return self._slot.detector
+
+    @property
+    def scene(self) -> SceneSpec:
+        return self.world.scene
+
+    def sample_scene(self, rng: np.random.Generator) -> SceneSpec:
+        return sample_scene(rng, self.layout, self.cfg.scene, name=f"{self.name}")
+
+    def reset(self, rng: np.random.Generator, scene: SceneSpec | None = None) -> np.ndarray:
+        """Start a fresh episode: a scene drawn from ``rng`` (or ``scene``), robot at home.
+
+        The same generator state gives the same episode, bit for bit.
+        """
+        if scene is None:
+            scene = self.sample_scene(rng)
+        self._attach(scene)
+        self.world.restore(self._slot.pristine)
+        self._clear_episode_state(np.random.default_rng(rng.integers(2**63)))
+        self.detector.rearm()
+        return self.observation()
+
+    def restore(self, snapshot: Snapshot | DiskSnapshot, scene: SceneSpec) -> np.ndarray:
+        """Return exactly to a recorded state of ``scene`` (physics and Python-side state)."""
+        self._attach(scene)
+        self.world.restore(snapshot)
+        return self.observation()
+
+    def save(self) -> Snapshot:
+        """Snapshot the current state in memory (physics plus this task's Python state)."""
+        return self.world.save()
+
+    def close(self) -> None:
+        for slot in self._slots.values():
+            slot.world.close()
+        self._slots.clear()
+        self._slot = None
+
+    def __enter__(self) -> Task:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _attach(self, scene: SceneSpec) -> None:
+        if scene.layout != self.layout:
+            raise ValueError(
+                f"task {self.name!r} needs a {self.layout!r} scene, got {scene.layout!r}"
+            )
+        for key, slot in self._slots.items():
+            if slot.world.scene == scene:
+                self._slots.move_to_end(key)
+                self._slot = slot
+                return
+        if True:
+            while len(self._slots) >= self.max_worlds:
+                _, old = self._slots.popitem(last=False)
+                old.world.close()
+            cfg = self.cfg
+            world = World(scene, cfg.sim)
+            self.builds += 1
+            if self._model is None:
+                self._model = ArmModel(world.robot_desc)
+            if self.start_q is not None:
+                arm = world.joint_indices(world.robot, world.robot_desc.arm_joints)
+                world.reset_joints(world.robot, arm, np.array(self.start_q))
+            ctl = ArmController(world, self._model, cfg.impedance, cfg.gripper)
+            det = FailureDetector(
+                world,
+                ctl,
+                self.target_name(scene),
+                self.clutter_names(scene),
+                float(cfg.detector.force_threshold),
+                cfg.detector,
+            )
+            world.register("task", self)
+            world.register("detector", det)
+            self._slot = _Slot(world, ctl, det, world.save())
+            self._slots[world.key] = self._slot
+
+    def _clear_episode_state(self, noise_rng: np.random.Generator) -> None:
+        self.steps = 0  # control steps this episode
+        self.actions = 0  # skills or recovery actions taken this episode
+        self.current_skill = ""
+        self.failure: FailureEvent | None = None
+        self._noise_rng = noise_rng
+        self._noise = self._draw_noise()
+
+    # -- stepping ------------------------------------------------------------------------------
+
+    def control_step(self) -> FailureEvent | None:
+        """Advance one control step; run the detector; stop the robot on a failure.
+
+        Returns the failure the detector reported at this step, else ``None``.
+        """
+        self.controller.step(1)
+        self.steps += 1
+        if self.steps % self.cfg.noise_period == 0:
+            self._noise = self._draw_noise()
+        event = self.detector.check(self.current_skill, self.steps)
+        if event is not None and self.failure is None:
+            self.failure = event
+            self.controller.set_goal(self.controller.tcp_pose())  # stop where it is
+        for observer in self.observers:
+            observer(self)
+        return event
+
+    def _draw_noise(self) -> np.ndarray:
+        std = np.asarray(self.cfg.obs_noise_std, dtype=float)
+        return self._noise_rng.normal(0.0, 1.0, 3) * std
+
+    # -- what subclasses provide -----------------------------------------------------------------
+
+    def target_name(self, scene: SceneSpec) -> str:
+        return next(o.name for o in scene.objects if o.role == "target")
+
+    def clutter_names(self, scene: SceneSpec) -> tuple[str, ...]:
+        return tuple(o.name for o in scene.objects if o.role == "clutter")
+
+    def plan(self) -> list[Skill]:
+        raise NotImplementedError
+
+    def goal_reached(self) -> bool:
+        """f_goal on the true (simulated) state."""
+        raise NotImplementedError
+
+    def _observe(self) -> list[np.ndarray]:
+        raise NotImplementedError
+
+    def observation(self) -> np.ndarray:
+        """The observation vector, fields in :attr:`obs_fields` order (float64)."""
+        parts = self._observe()
+        obs = np.concatenate([np.atleast_1d(np.asarray(p, dtype=float)) for p in parts])
+        if obs.shape != (self.obs_size,):
+            raise AssertionError(
+                f"{self.name}: observation has {obs.shape}, expected {self.obs_size}"
+            )
+        return obs
+
+    # helpers shared by the tasks
+
+    def target_pose(self) -> Pose:
+        """True pose of the target object (world frame)."""
+        return self.world.base_pose(self.detector.target)
+
+    def observed_target_position(self) -> np.ndarray:
+        """The target's position as the robot perceives it (m): truth plus the current noise."""
+        return self.target_pose().position + self._noise
+
+    def robot_observation(self) -> list[np.ndarray]:
+        """TCP position (m), TCP rotation as its first two columns (6), finger opening (m)."""
+        tcp = self.controller.tcp_pose()
+        return [tcp.position, tcp.rotation[:, :2].T.ravel(), self.controller.gripper_opening()]
+
+    # -- snapshot state ------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        return {
+            "steps": self.steps,
+            "actions": self.actions,
+            "current_skill": self.current_skill,
+            "failure": None if self.failure is None else list(self.failure),
+            "noise": self._noise.tolist(),
+            "noise_rng": self._noise_rng.bit_generator.state,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.steps = int(state["steps"])
+        self.actions = int(state["actions"])
+        self.current_skill = str(state["current_skill"])
+        f = state["failure"]
+        self.failure = (
+            None if f is None else FailureEvent(str(f[0]), str(f[1]), int(f[2]), str(f[3]))
+        )
+        self._noise = np.array(state["noise"], dtype=float)
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state["noise_rng"]
+        self._noise_rng = rng
+
+
+ROBOT_FIELDS: tuple[ObsField, ...] = (
+    ("tcp_position", 3, "m, world frame"),
+    ("tcp_rotation", 6, "first two columns of the TCP rotation matrix, world frame"),
+    ("gripper_opening", 1, "m per finger"),
+)

@@ -1,0 +1,152 @@
+"""Tasks, nominal skills and the failure detector (DIRECT mode, fast)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rc_bullet.config import TASKS, SceneConfig, TaskConfig
+from rc_bullet.rollout import episode_rng
+from rc_bullet.sim import max_state_difference, physics_state
+from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan, run_skill
+from rc_bullet.tasks import make_task
+from rc_bullet.types import Pose
+
+NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0))
+# unperturbed: no observation noise, and clutter standing clear of the place pose
+UNPERTURBED = TaskConfig(scene=SceneConfig(clutter_y=(0.09, 0.10)), obs_noise_std=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_reset_is_deterministic_per_seed(name):
+    with make_task(name) as a, make_task(name) as b:
+        obs_a = a.reset(episode_rng(5, 0))
+        obs_b = b.reset(episode_rng(5, 0))
+        assert a.scene == b.scene
+        np.testing.assert_array_equal(obs_a, obs_b)
+        assert obs_a.shape == (a.obs_size,)
+        obs_c = b.reset(episode_rng(5, 1))
+        assert a.scene != b.scene and not np.array_equal(obs_a, obs_c)
+        # resetting back into the first scene reproduces it exactly
+        np.testing.assert_array_equal(b.reset(episode_rng(5, 0)), obs_a)
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_each_skill_reaches_its_subgoal_unperturbed(name):
+    # seed 1: a start away from the bin walls (pick-place); no observation noise anywhere
+    with make_task(name, UNPERTURBED) as task:
+        task.reset(episode_rng(1, 0))
+        for skill in task.plan():
+            out = run_skill(task, skill)
+            assert out.status in ("done", "goal"), (skill.name, out, task.failure)
+            assert skill.achieved(task), skill.name
+        assert task.goal_reached() and task.failure is None
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_plan_suffixes_run_from_any_state(name):
+    with make_task(name, UNPERTURBED) as task:
+        task.reset(episode_rng(1, 0))
+        first = run_skill(task, task.plan()[0])
+        assert first.status == "done"
+        snap = task.save()
+        full = run_plan(task, 1)  # the rest of the plan from here: an RC nominal option
+        assert full.success and [o.skill for o in full.outcomes] == list(task.skill_names[1:])
+        task.restore(snap, task.scene)
+        last = run_plan(task, len(task.skill_names) - 1)  # skip straight to the last skill
+        assert not last.success
+        with pytest.raises(IndexError, match="out of range"):
+            run_plan(task, len(task.skill_names))
+
+
+def test_detector_fires_on_a_staged_collision_and_stops_the_robot():
+    with make_task("shelf", NOISE_FREE) as task:
+        task.reset(episode_rng(0, 0))
+        ctl = task.controller
+        down = ctl.tcp_pose().position - [0.0, 0.0, 0.40]  # well into the table
+        ctl.set_goal(Pose(down, ctl.goal.quat))
+        event = None
+        for _ in range(100):
+            event = task.control_step()
+            if event is not None:
+                break
+        assert event is not None and event.type == "collision", event
+        assert float(event.detail.split()[2]) > 30.0
+        assert task.failure == event
+        # stopped: the goal is now where the TCP was when it fired
+        assert np.linalg.norm(ctl.goal.position - ctl.tcp_pose().position) < 0.01
+
+
+def test_detector_reports_a_grasp_on_nothing_once():
+    with make_task("pick-place") as task:
+        task.reset(episode_rng(0, 0))
+        task.controller.close_gripper()  # in free air
+        events = [task.control_step() for _ in range(20)]
+        fired = [e for e in events if e is not None]
+        assert fired and fired[0].type == "missed"
+        # re-armed from this state (as a recovery starts), the lasting condition stays quiet
+        task.failure = None
+        task.detector.rearm()
+        assert all(task.control_step() is None for _ in range(10))
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_clean_run_raises_no_failure(name):
+    with make_task(name, UNPERTURBED) as task:
+        task.reset(episode_rng(1, 0))
+        result = run_plan(task)
+        assert result.success and result.failure is None
+
+
+def test_task_state_travels_with_snapshots():
+    with make_task("shelf") as task:  # with noise: its generator must be restored too
+        task.reset(episode_rng(2, 0))
+        run_skill(task, task.plan()[0])
+        snap = task.save()
+        ref = []
+        for _ in range(45):  # crosses two noise resamplings
+            task.control_step()
+            ref.append((task.observation(), physics_state(task.world)))
+        task.restore(snap, task.scene)
+        for obs, phys in ref:
+            task.control_step()
+            np.testing.assert_array_equal(task.observation(), obs)
+            assert max_state_difference(phys, physics_state(task.world)) == 0.0
+
+
+def test_noise_is_resampled_once_a_second():
+    with make_task("shelf") as task:
+        task.reset(episode_rng(0, 0))
+        seen = []
+        for _ in range(60):
+            task.control_step()
+            seen.append(task.observed_target_position() - task.target_pose().position)
+        changed = [k + 1 for k in range(59) if not np.allclose(seen[k], seen[k + 1], atol=1e-9)]
+        assert changed == [19, 39, 59]  # new samples after steps 20, 40 and 60
+        assert np.all(np.array(seen)[:, 0] == 0.0)  # no noise along x
+        assert task.cfg.obs_noise_std == (0.0, 0.01, 0.02)
+
+
+def test_task_defaults_and_config_override():
+    with make_task("pick-place") as pp, make_task("shelf") as sh:
+        assert pp.cfg.detector.force_threshold == 50.0
+        assert sh.cfg.detector.force_threshold == 30.0
+        assert pp.cfg.obs_noise_std == (0.0, 0.0, 0.0)
+    det = dataclasses.replace(TaskConfig().detector, force_threshold=12.0)
+    with make_task("shelf", TaskConfig(detector=det)) as t:
+        assert t.cfg.detector.force_threshold == 12.0
+    with pytest.raises(ValueError, match="unknown task"):
+        make_task("stack")
+
+
+def test_primitives_move_in_the_end_effector_frame():
+    start = Pose.from_matrix(np.array([[0, 0, 1], [0, -1, 0], [1, 0, 0]], float), np.zeros(3))
+    plus_z = primitive_target(start, PRIMITIVE_NAMES.index("+z"), 0.02, np.pi / 2)
+    np.testing.assert_allclose(plus_z.position, [0.02, 0.0, 0.0], atol=1e-12)  # TCP z = world x
+    minus_y = primitive_target(start, PRIMITIVE_NAMES.index("-y"), 0.02, np.pi / 2)
+    np.testing.assert_allclose(minus_y.position, [0.0, 0.02, 0.0], atol=1e-12)
+    yaw = primitive_target(start, PRIMITIVE_NAMES.index("+yaw"), 0.02, np.pi / 2)
+    np.testing.assert_allclose(yaw.rotation[:, 2], start.rotation[:, 2], atol=1e-12)  # about z
+    np.testing.assert_allclose(yaw.rotation[:, 0], start.rotation[:, 1], atol=1e-12)
+    with pytest.raises(IndexError):
+        primitive_target(start, 12, 0.02, 1.0)
