@@ -154,31 +154,30 @@ class Task:
                 self._slots.move_to_end(key)
                 self._slot = slot
                 return
-        if True:
-            while len(self._slots) >= self.max_worlds:
-                _, old = self._slots.popitem(last=False)
-                old.world.close()
-            cfg = self.cfg
-            world = World(scene, cfg.sim)
-            self.builds += 1
-            if self._model is None:
-                self._model = ArmModel(world.robot_desc)
-            if self.start_q is not None:
-                arm = world.joint_indices(world.robot, world.robot_desc.arm_joints)
-                world.reset_joints(world.robot, arm, np.array(self.start_q))
-            ctl = ArmController(world, self._model, cfg.impedance, cfg.gripper)
-            det = FailureDetector(
-                world,
-                ctl,
-                self.target_name(scene),
-                self.clutter_names(scene),
-                float(cfg.detector.force_threshold),
-                cfg.detector,
-            )
-            world.register("task", self)
-            world.register("detector", det)
-            self._slot = _Slot(world, ctl, det, world.save())
-            self._slots[world.key] = self._slot
+        while len(self._slots) >= self.max_worlds:
+            _, old = self._slots.popitem(last=False)
+            old.world.close()
+        cfg = self.cfg
+        world = World(scene, cfg.sim)
+        self.builds += 1
+        if self._model is None:
+            self._model = ArmModel(world.robot_desc)
+        if self.start_q is not None:
+            arm = world.joint_indices(world.robot, world.robot_desc.arm_joints)
+            world.reset_joints(world.robot, arm, np.array(self.start_q))
+        ctl = ArmController(world, self._model, cfg.impedance, cfg.gripper)
+        det = FailureDetector(
+            world,
+            ctl,
+            self.target_name(scene),
+            self.clutter_names(scene),
+            float(cfg.detector.force_threshold),
+            cfg.detector,
+        )
+        world.register("task", self)
+        world.register("detector", det)
+        self._slot = _Slot(world, ctl, det, world.save())
+        self._slots[world.key] = self._slot
 
     def _clear_episode_state(self, noise_rng: np.random.Generator) -> None:
         self.steps = 0  # control steps this episode
