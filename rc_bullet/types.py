@@ -115,7 +115,9 @@ class Pose:
         if not 0.9 < n < 1.1:
             raise ValueError(f"Pose.quat must be a unit quaternion (x, y, z, w), got norm {n:.3f}")
         object.__setattr__(self, "position", _vec(self.position, 3, "Pose.position"))
-        object.__setattr__(self, "quat", q / n)
+        # renormalise only what is off: dividing a unit quaternion by its norm (1 +- 1 ulp)
+        # flips last bits, and a JSON round trip of a Pose must be exact
+        object.__setattr__(self, "quat", q if abs(n - 1.0) < 1e-12 else q / n)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Pose):

@@ -150,3 +150,13 @@ def test_primitives_move_in_the_end_effector_frame():
     np.testing.assert_allclose(yaw.rotation[:, 0], start.rotation[:, 1], atol=1e-12)
     with pytest.raises(IndexError):
         primitive_target(start, 12, 0.02, 1.0)
+
+
+def test_pose_list_round_trip_is_exact():
+    # snapshots store poses as JSON lists; restoring must give back the same bits
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        q = rng.normal(size=4)
+        p = Pose(rng.normal(size=3), q / np.linalg.norm(q))
+        back = Pose.from_list(p.to_list())
+        assert back == p and Pose.from_list(back.to_list()) == back
