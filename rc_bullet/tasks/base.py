@@ -85,29 +85,29 @@ class Task:
         return sum(n for _, n, _ in self.obs_fields)
 
     @property
-    def world(self) -> World:
+    def _active(self) -> _Slot:
         if self._slot is None:
             raise RuntimeError("call reset() first")
-        return self._slot.world
+        return self._slot
+
+    @property
+    def world(self) -> World:
+        return self._active.world
 
     @property
     def controller(self) -> ArmController:
-        if self._slot is None:
-            raise RuntimeError("call reset() first")
-        return self._slot.controller
+        return self._active.controller
 
     @property
     def detector(self) -> FailureDetector:
-        if self._slot is None:
-            raise RuntimeError("call reset() first")
-        return self._slot.detector
+        return self._active.detector
 
     @property
     def scene(self) -> SceneSpec:
         return self.world.scene
 
     def sample_scene(self, rng: np.random.Generator) -> SceneSpec:
-        return sample_scene(rng, self.layout, self.cfg.scene, name=f"{self.name}")
+        return sample_scene(rng, self.layout, self.cfg.scene, name=self.name)
 
     def reset(self, rng: np.random.Generator, scene: SceneSpec | None = None) -> np.ndarray:
         """Start a fresh episode: a scene drawn from ``rng`` (or ``scene``), robot at home.
