@@ -1,3 +1,7 @@
 """rc_bullet: RecoveryChaining for model-based manipulation, in PyBullet."""
 
+from rc_bullet.registration import register_envs
+
 __version__ = "0.1.0"
+
+register_envs()

@@ -10,9 +10,16 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from rc_bullet.config import TASKS, ConfigError, SceneConfig, TaskConfig, load_yaml
+from rc_bullet.config import (
+    METHODS,
+    TASKS,
+    ConfigError,
+    SceneConfig,
+    TaskConfig,
+    TrainConfig,
+    from_dict,
+    load_yaml,
+)
 from rc_bullet.scene import LAYOUTS, SceneError
 
 
@@ -42,84 +49,70 @@ def cmd_scenes(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """A short, real run of the world: scenes, previews, impedance control, snapshots."""
-    from rc_bullet.control import ArmController
-    from rc_bullet.scenegen import generate_scenes
-    from rc_bullet.sim import World, max_state_difference, physics_state
-    from rc_bullet.types import Pose, rotation_angle
+    """The whole pipeline, small, on the shelf task: discover, train RC, evaluate, report."""
+    from rc_bullet.discovery import discover
+    from rc_bullet.evaluate import evaluate
+    from rc_bullet.report import write_report
+    from rc_bullet.sweep import failures_dir, run_dir
+    from rc_bullet.train import train
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rc_bullet_demo_"))
-    print(f"[1/4] generating one scene of each layout (seed {args.seed}) in {out}")
-    specs = []
-    for layout in LAYOUTS:
-        manifest = generate_scenes(1, args.seed, out / layout, layout)
-        specs.append(manifest["scenes"][0])
-        print(f"      {layout:16s} -> {out / layout / manifest['scenes'][0]['preview']}")
+    t0 = time.perf_counter()
 
-    from rc_bullet.scene import SceneSpec
+    def stamp() -> str:
+        return f"({time.perf_counter() - t0:.0f} s)"
 
-    spec = SceneSpec.from_dict(specs[0]["spec"])
-    print("[2/4] impedance control: 10 random TCP goals around home, 2 s each")
-    rng = np.random.default_rng(args.seed)
-    with World(spec) as world:
-        ctl = ArmController(world)
-        home = world.save()
-        errors = []
-        t0 = time.perf_counter()
-        for _ in range(10):
-            world.restore(home)
-            q = ctl.q() + rng.uniform(-0.3, 0.3, ctl.model.nq)
-            goal = ctl.model.tcp_pose(np.clip(q, ctl.model.lower + 0.2, ctl.model.upper - 0.2))
-            ctl.set_goal(goal)
-            ctl.step(40)
-            tcp = ctl.tcp_pose()
-            errors.append(
-                (
-                    np.linalg.norm(tcp.position - goal.position) * 1000,
-                    np.degrees(rotation_angle(tcp.rotation, goal.rotation)),
-                )
-            )
-        wall = time.perf_counter() - t0
-        err = np.array(errors)
-        print(
-            f"      max error {err[:, 0].max():.2f} mm / {err[:, 1].max():.2f} deg; "
-            f"{400 / wall:.0f} control steps/s"
-        )
-        print("[3/4] snapshot: save, 100 control steps, restore, replay")
-        world.restore(home)
-        ctl.set_goal(Pose(ctl.goal.position + np.array([0.0, 0.1, -0.15]), ctl.goal.quat))
-        snap = world.save()
-        first = []
-        for _ in range(100):
-            ctl.step(1)
-            first.append(physics_state(world))
-        world.restore(snap)
-        diff = 0.0
-        for ref in first:
-            ctl.step(1)
-            diff = max(diff, max_state_difference(ref, physics_state(world)))
-        print(f"      max replay difference {diff:.1e} (0 = bit-identical)")
-
-    from rc_bullet.discovery import discover, verify
-    from rc_bullet.rollout import run_nominal
-    from rc_bullet.tasks import make_task
-
-    print("[4/4] shelf task: nominal plan on 10 episodes, then 3 failures recorded and verified")
-    with make_task("shelf") as task:
-        nominal = run_nominal(task, 10, args.seed)
-    print(f"      nominal success {nominal['success_rate']:.0%}; failures {nominal['failures']}")
-    manifest = discover("shelf", 3, args.seed, out / "failures")
-    check = verify(out / "failures")
-    print(
-        f"      {manifest['failures']} failures ({manifest['counts']}) in {manifest['runs']} runs "
-        f"-> {out / 'failures'}; {check['restored']}/{check['records']} restore bit-exact"
+    data = failures_dir(out, "shelf")
+    print(f"[1/4] shelf: discovering {args.failures} nominal failures -> {data}")
+    show = _progress("      discover", args.failures, False)
+    manifest = discover(
+        "shelf", args.failures, args.seed, data, progress=lambda n, r: show(n, f"after {r} runs")
     )
-    ok = diff == 0.0 and check["restored"] == check["records"]
-    return 0 if ok else 1
+    print(
+        f"      {manifest['failures']} failures in {manifest['runs']} nominal runs "
+        f"({manifest['counts']}) {stamp()}"
+    )
+    run = run_dir(out, "shelf", "rc", args.seed)
+    cfg = TrainConfig(
+        task="shelf",
+        method="rc",
+        failures=str(data),
+        timesteps=args.timesteps,
+        seed=args.seed,
+        eval_every=max(args.timesteps // 5, 1),
+        checkpoint_every=args.timesteps,
+    )
+    print(f"[2/4] training RC (PPO, paper settings) for {args.timesteps} control steps -> {run}")
+    result = train(cfg, run)
+    curve = ", ".join(
+        f"{p['test_success']:.0%}" for p in json.loads((run / "curve.json").read_text())
+    )
+    print(f"      test-split recovery success along training: {curve} {stamp()}")
+    print(f"[3/4] evaluating Nom and Nom+RC on {args.episodes} fresh episodes")
+    show = _progress("      evaluate", args.episodes, False)
+    ev = evaluate("shelf", [run], args.episodes, args.seed + 1, lambda i, _: show(i))
+    print(
+        f"      nominal {ev['nominal_success']:.0%}, Nom+RC {ev['overall_success']:.0%} "
+        f"(recovered {ev['runs'][0]['recovered']} of {ev['failures']} failures) {stamp()}"
+    )
+    print(f"[4/4] report -> {out / 'report'}")
+    files = write_report(out, out / "report")
+    print((out / "report" / "table1.md").read_text())
+    print("      " + "\n      ".join(str(f) for f in files))
+    print(
+        f"done in {time.perf_counter() - t0:.0f} s; train more: rc-bullet train --resume {run} "
+        f"--timesteps 200000"
+    )
+    return 0 if result["complete"] else 1
 
 
 def _task_config(args: argparse.Namespace) -> TaskConfig | None:
     return load_yaml(TaskConfig, args.config) if args.config else None
+
+
+def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    """One JSON object on stdout with --json, else the human-readable line."""
+    print(json.dumps(data) if args.json else text)
 
 
 def _progress(label: str, total: int, quiet: bool):
@@ -143,13 +136,14 @@ def cmd_nominal(args: argparse.Namespace) -> int:
     show = _progress(f"nominal {args.task}", args.episodes, args.quiet)
     with make_task(args.task, _task_config(args)) as task:
         summary = run_nominal(task, args.episodes, args.seed, lambda i, _: show(i + 1))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(
+    _emit(
+        args,
+        summary,
+        (
             f"{args.task}: nominal success {summary['success_rate']:.1%} over "
             f"{args.episodes} episodes (seed {args.seed}); failures {summary['failures']}"
-        )
+        ),
+    )
     return 0
 
 
@@ -169,13 +163,14 @@ def cmd_discover(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     out = {"task": args.task, "failures": manifest["failures"], "runs": manifest["runs"]}
     out["out"] = str(args.out)
-    if args.json:
-        print(json.dumps(out))
-    else:
-        print(
+    _emit(
+        args,
+        out,
+        (
             f"recorded {manifest['failures']} failures in {manifest['runs']} runs "
             f"({manifest['counts']}) -> {args.out}"
-        )
+        ),
+    )
     return 0 if manifest["failures"] == args.failures else 1
 
 
@@ -187,13 +182,14 @@ def cmd_failures_verify(args: argparse.Namespace) -> int:
     except DatasetError as e:
         print(f"rc-bullet failures verify: {e}", file=sys.stderr)
         return 1
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(
+    _emit(
+        args,
+        result,
+        (
             f"{result['restored']}/{result['records']} records restored bit-exact; "
             f"max state error {result['max_state_error']:.1e}"
-        )
+        ),
+    )
     return 0 if result["restored"] == result["records"] else 1
 
 
@@ -214,12 +210,104 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_config(args: argparse.Namespace) -> TrainConfig:
+    """Defaults <- --config YAML <- the flags given on the command line."""
+    overrides = {
+        k: v
+        for k, v in {
+            "task": args.task,
+            "method": args.method,
+            "failures": str(args.failures) if args.failures else None,
+            "timesteps": args.timesteps,
+            "seed": args.seed,
+        }.items()
+        if v is not None
+    }
+    if args.config:
+        return load_yaml(TrainConfig, args.config, overrides)
+    return from_dict(TrainConfig, overrides)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from rc_bullet.train import resume_config, train
+
+    if args.resume:
+        cfg, out = resume_config(args.resume, args.timesteps), args.resume
+    else:
+        if args.out is None:
+            raise ValueError("--out RUN is required (or --resume RUN)")
+        cfg, out = _train_config(args), args.out
+    result = train(cfg, out, resume=bool(args.resume), progress=not args.quiet)
+    _emit(
+        args,
+        {**result, "out": str(out)},
+        (
+            f"trained {cfg.method} on {cfg.task} (seed {cfg.seed}) for {result['sim_steps']} "
+            f"control steps: test-split recovery {result['final_test_success']:.1%} -> {out}"
+        ),
+    )
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from rc_bullet.evaluate import evaluate
+
+    show = _progress(f"evaluate {args.task}", args.episodes, args.quiet)
+    res = evaluate(args.task, args.policy, args.episodes, args.seed, lambda i, _: show(i))
+    if args.json:
+        print(json.dumps(res))
+    else:
+        lo, hi = res["ci95"]
+        print(
+            f"{args.task}: nominal {res['nominal_success']:.1%}, overall "
+            f"{res['overall_success']:.1%} [{lo:.1%}, {hi:.1%}], recovery "
+            f"{res['recovery_success']:.1%} of {res['failures']} failures, "
+            f"{args.episodes} episodes (seed {args.seed})"
+        )
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rc_bullet.sweep import sweep
+
+    base = load_yaml(TrainConfig, args.config) if args.config else None
+    results = sweep(
+        args.out,
+        args.tasks,
+        args.methods,
+        args.seeds,
+        args.timesteps,
+        episodes=args.episodes,
+        eval_seed=args.eval_seed,
+        failures=args.failures,
+        workers=args.workers,
+        ray_address=args.ray,
+        base=base,
+        progress=lambda m: print(m, flush=True),
+    )
+    print(f"{len(results)} runs complete in {args.out}; next: rc-bullet report {args.out}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from rc_bullet.report import write_report
+
+    out = args.out or args.runs_dir / "report"
+    files = write_report(args.runs_dir, out)
+    print((out / "table1.md").read_text())
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rc-bullet", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
 
-    d = sub.add_parser("demo", help="a short real run: scenes, previews, control, snapshots")
+    d = sub.add_parser("demo", help="the pipeline, small, on shelf: discover, train, evaluate")
     d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--failures", type=int, default=40, help="failures to discover")
+    d.add_argument("--timesteps", type=int, default=50_000, help="RC training control steps")
+    d.add_argument("--episodes", type=int, default=50, help="evaluation episodes")
     d.add_argument("--out", type=Path, default=None, help="output directory (default: a temp dir)")
     d.set_defaults(func=cmd_demo)
 
@@ -272,6 +360,47 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--episode", type=int, default=0, help="episode index within the seed")
     r.add_argument("--every", type=int, default=2, help="control steps per frame")
     r.set_defaults(func=cmd_render)
+
+    t = sub.add_parser("train", help="train a recovery policy (PPO): rc, lazy-rc, pp, rlr")
+    t.add_argument("--task", choices=TASKS, default=None)
+    t.add_argument("--method", choices=METHODS, default=None)
+    t.add_argument("--failures", type=Path, default=None, help="failure dataset directory")
+    t.add_argument("--timesteps", type=int, default=None, help="simulated control steps")
+    t.add_argument("--seed", type=int, default=None)
+    t.add_argument("--out", type=Path, default=None, help="new run directory")
+    t.add_argument("--resume", type=Path, default=None, help="continue this run directory")
+    t.add_argument("--config", type=Path, default=None, help="YAML file of TrainConfig keys")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("evaluate", help="Nom + recovery success on fresh random episodes")
+    e.add_argument("--task", choices=TASKS, required=True)
+    e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
+    e.add_argument("--episodes", type=int, required=True)
+    e.add_argument("--seed", type=int, required=True)
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    e.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    e.set_defaults(func=cmd_evaluate)
+
+    sw = sub.add_parser("sweep", help="train and evaluate the tasks x methods x seeds matrix")
+    sw.add_argument("--tasks", choices=TASKS, nargs="+", required=True)
+    sw.add_argument("--methods", choices=METHODS, nargs="+", required=True)
+    sw.add_argument("--seeds", type=int, nargs="+", required=True)
+    sw.add_argument("--timesteps", type=int, required=True, help="control steps per run")
+    sw.add_argument("--out", type=Path, required=True, help="RUNS_DIR (reused: runs resume)")
+    sw.add_argument("--episodes", type=int, default=200, help="evaluation episodes per run")
+    sw.add_argument("--eval-seed", type=int, default=1)
+    sw.add_argument("--failures", type=int, default=100, help="failures discovered per task")
+    sw.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    sw.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster")
+    sw.add_argument("--config", type=Path, default=None, help="YAML of TrainConfig defaults")
+    sw.set_defaults(func=cmd_sweep)
+
+    rp = sub.add_parser("report", help="Table I (Markdown, CSV) and the plots of a sweep")
+    rp.add_argument("runs_dir", type=Path)
+    rp.add_argument("--out", type=Path, default=None, help="default: RUNS_DIR/report")
+    rp.set_defaults(func=cmd_report)
     return p
 
 

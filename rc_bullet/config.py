@@ -396,3 +396,121 @@ class TaskConfig:
         _positive(self, "noise_period")
         if self.obs_noise_std is not None and any(s < 0 for s in self.obs_noise_std):
             raise ConfigError(f"TaskConfig.obs_noise_std must be >= 0, got {self.obs_noise_std}")
+
+
+Method = typing.Literal["rc", "lazy-rc", "pp", "rlr"]
+METHODS: tuple[str, ...] = typing.get_args(Method)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """The recovery MDP.
+
+    A primitive moves the TCP goal by ``step`` (m) or ``turn`` (rad) in the END-EFFECTOR frame
+    and holds it for ``primitive_steps`` control steps; the gripper command is kept. A recovery
+    episode is truncated after ``max_primitives`` primitives (RC, Lazy RC, PP) or
+    ``rlr_max_primitives`` (RLR, which must carry the object all the way with primitives).
+    """
+
+    step: float = 0.02
+    turn: float = math.pi / 2
+    primitive_steps: int = 10
+    max_primitives: int = 10
+    rlr_max_primitives: int = 100
+
+    def __post_init__(self) -> None:
+        _positive(self, "step", "turn", "primitive_steps", "max_primitives", "rlr_max_primitives")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Stable-Baselines3 PPO, the paper's settings: ``n_envs`` x ``n_steps`` = 120 actions per
+    rollout, minibatches of 60, 10 epochs; separate pi/vf MLPs; ``gamma`` per high-level action.
+    Observations are normalised (VecNormalize), rewards are not."""
+
+    n_envs: int = 10
+    n_steps: int = 12
+    batch_size: int = 60
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (256, 256)
+    activation: typing.Literal["tanh", "relu"] = "tanh"
+
+    def __post_init__(self) -> None:
+        _positive(self, "n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "net_arch")
+        if (self.n_envs * self.n_steps) % self.batch_size:
+            raise ConfigError(
+                f"PPOConfig: n_envs * n_steps = {self.n_envs * self.n_steps} must be a multiple "
+                f"of batch_size = {self.batch_size}"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class LazyConfig:
+    """Precision-thresholded option classifiers (Lazy RC) and precondition models (PP).
+
+    An option's classifier is used only while a threshold reaching ``precision`` on the
+    calibration split also reaches it on the separate confirmation split, with at least
+    ``min_samples`` outcomes and ``min_class`` of each class. Even then the real rollout runs
+    with probability ``real_prob``. ``holdout`` is the fraction of outcomes held out for each of
+    the two splits; ``min_predicted`` the fewest predicted positives a split must have for its
+    precision to count. LightGBM: ``n_estimators`` trees of ``num_leaves`` leaves.
+    """
+
+    precision: float = 0.95
+    real_prob: float = 0.2
+    min_samples: int = 50
+    min_class: int = 20
+    holdout: float = 0.2
+    min_predicted: int = 5
+    n_estimators: int = 50
+    num_leaves: int = 7
+    learning_rate: float = 0.1
+    min_child_samples: int = 10
+
+    def __post_init__(self) -> None:
+        _positive(self, "min_samples", "min_class", "min_predicted", "n_estimators")
+        _positive(self, "num_leaves", "learning_rate", "min_child_samples")
+        if not 0.0 < self.precision <= 1.0:
+            raise ConfigError(f"LazyConfig.precision must be in (0, 1], got {self.precision}")
+        if not 0.0 <= self.real_prob <= 1.0:
+            raise ConfigError(f"LazyConfig.real_prob must be in [0, 1], got {self.real_prob}")
+        if not 0.0 < self.holdout < 0.5:
+            raise ConfigError(f"LazyConfig.holdout must be in (0, 0.5), got {self.holdout}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run: ``rc-bullet train`` and the YAML it reads and saves.
+
+    ``timesteps`` counts simulated control steps, nominal-option rollouts included and lazy
+    rewards free (the paper's axis). Every ``eval_every`` control steps the deterministic
+    policy is scored on the failure dataset's held-out ``test`` split (a learning-curve
+    point; not counted in ``timesteps``); every ``checkpoint_every`` a resumable checkpoint is
+    written. ``torch_threads`` keeps one run on one core, so parallel runs do not compete.
+    """
+
+    task: TaskName = "shelf"
+    method: Method = "rc"
+    failures: str = ""
+    timesteps: int = 200_000
+    seed: int = 0
+    eval_every: int = 20_000
+    checkpoint_every: int = 50_000
+    torch_threads: int = 1
+    max_worlds: int = 8
+    env: EnvConfig = EnvConfig()
+    ppo: PPOConfig = PPOConfig()
+    lazy: LazyConfig = LazyConfig()
+
+    def __post_init__(self) -> None:
+        _positive(self, "timesteps", "eval_every", "checkpoint_every", "torch_threads")
+        _positive(self, "max_worlds")
+        if self.seed < 0:
+            raise ConfigError(f"TrainConfig.seed must be >= 0, got {self.seed}")

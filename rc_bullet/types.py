@@ -227,3 +227,31 @@ class PlanResult(NamedTuple):
     failure: FailureEvent | None
     outcomes: tuple[SkillOutcome, ...]
     steps: int
+
+
+class Transition(NamedTuple):
+    """One recovery action: its reward, how the episode stands after it, its cost.
+
+    ``kind``: "primitive", "gripper", "option" (simulated) or "lazy" (an option whose success
+    a confident classifier asserted, not simulated). ``success``: the task goal holds (for
+    "lazy", the classifier's claim). ``sim_steps``: control steps simulated by this action.
+    """
+
+    reward: float
+    terminated: bool
+    truncated: bool
+    kind: str
+    success: bool
+    sim_steps: int
+    failure: FailureEvent | None
+
+
+class RecoveryResult(NamedTuple):
+    """A recovery episode run to its end: task success, control steps simulated, the
+    actions taken (indices into the MDP's action space), and the failure type if it ended
+    on one ("" otherwise)."""
+
+    success: bool
+    sim_steps: int
+    actions: tuple[int, ...]
+    failure: str

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from rc_bullet.files import atomic_write, umask_mode
 from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.sim import Camera
 from rc_bullet.skills import run_plan
@@ -24,27 +25,6 @@ CAMERAS = {
     "shelf": Camera(target=(0.8, 0.05, 0.1), distance=1.2, yaw=-140.0, pitch=-28.0),
     "cluttered-shelf": Camera(target=(0.8, 0.05, 0.1), distance=1.2, yaw=-140.0, pitch=-28.0),
 }
-
-
-def _umask_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _umask_mode())  # mkstemp makes 0600; a picture is for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def record_episode(
@@ -89,7 +69,7 @@ def write_video(frames: list[np.ndarray], out: str | Path, fps: float = 10.0) ->
             duration=int(1000 / fps),
             loop=0,
         )
-        _atomic_write(out, buf.getvalue())
+        atomic_write(out, buf.getvalue())
     elif suffix == ".mp4":
         try:
             import imageio.v3 as iio
@@ -102,7 +82,7 @@ def write_video(frames: list[np.ndarray], out: str | Path, fps: float = 10.0) ->
         os.close(fd)
         try:
             iio.imwrite(tmp, np.stack(frames), fps=fps)
-            os.chmod(tmp, _umask_mode())
+            os.chmod(tmp, umask_mode())
             os.replace(tmp, out)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -116,7 +96,7 @@ def write_png(frame: np.ndarray, out: str | Path) -> Path:
     """Write one frame as a PNG, atomically."""
     from rc_bullet.scenegen import png_bytes
 
-    _atomic_write(Path(out), png_bytes(frame))
+    atomic_write(Path(out), png_bytes(frame))
     return Path(out)
 
 

@@ -12,3 +12,17 @@ def shelf_scene() -> SceneSpec:
 @pytest.fixture(scope="session")
 def cluttered_scene() -> SceneSpec:
     return sample_scene(np.random.default_rng(1), "cluttered-shelf")
+
+
+@pytest.fixture(scope="session")
+def datasets(tmp_path_factory) -> dict:
+    """A tiny failure dataset per task (pick-place fails rarely: one record)."""
+    from rc_bullet.discovery import discover
+
+    root = tmp_path_factory.mktemp("failures")
+    sizes = {"shelf": 6, "cluttered-shelf": 3, "pick-place": 1}
+    out = {}
+    for task, n in sizes.items():
+        discover(task, n, 0, root / task, max_runs=200)
+        out[task] = root / task
+    return out

@@ -206,6 +206,11 @@ class Task:
             observer(self)
         return event
 
+    def reseed_noise(self, rng: np.random.Generator) -> None:
+        """Draw the future observation noise from a generator seeded by ``rng`` (the current
+        sample is kept: it is what the robot saw last)."""
+        self._noise_rng = np.random.default_rng(rng.integers(2**63))
+
     def _draw_noise(self) -> np.ndarray:
         std = np.asarray(self.cfg.obs_noise_std, dtype=float)
         return self._noise_rng.normal(0.0, 1.0, 3) * std

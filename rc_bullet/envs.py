@@ -1,0 +1,381 @@
+"""The RecoveryChaining MDP and its gymnasium environments.
+
+:class:`RecoveryMDP` is the MDP over a live task (used by the envs and by evaluation, which
+hands a live failure to a policy); :class:`RecoveryEnv` is the gymnasium glue that starts each
+episode from a recorded failure of a dataset. Reward models (the Lazy RC classifiers, the PP
+preconditions) are injected objects that satisfy :class:`OptionOracle` or
+:class:`StateValue`, so this module imports neither LightGBM nor Stable-Baselines3.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import typing
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from rc_bullet.config import EnvConfig, TaskConfig, to_dict
+from rc_bullet.discovery import DATASET_FORMAT, FailureDataset, FailureRecord, discover
+from rc_bullet.registration import ENV_IDS
+from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan
+from rc_bullet.tasks import Task, make_task
+from rc_bullet.types import Pose, RecoveryResult, Transition, slerp
+
+Mode = typing.Literal["rc", "primitives", "rlr"]
+GRIPPER_NAMES = ("open", "close")
+DEFAULT_FAILURES = 20  # records in the default failure set of an env id
+DEFAULT_SEED = 0
+
+
+class OptionOracle(Protocol):
+    """Lazy RC: may assert an option's success without simulating it; learns from outcomes."""
+
+    def lazy_success(self, option: int, obs: np.ndarray, rng: np.random.Generator) -> bool:
+        """True: skip the rollout, success asserted (a confident classifier, and the real
+        rollout not drawn)."""
+        ...
+
+    def record(self, option: int, obs: np.ndarray, success: bool, steps: int) -> None: ...
+
+
+class StateValue(Protocol):
+    """PP: the predicted success of each plan suffix from a state, shape (k,), in [0, 1]."""
+
+    def predict(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+def begin_recovery(task: Task, noise_rng: np.random.Generator | None = None) -> None:
+    """Hand a stopped, failed task over to a recovery: the failure is cleared, the detector
+    re-reads the grasp and ignores conditions that already hold, the action count restarts.
+    ``noise_rng`` (optional) re-seeds the future observation noise."""
+    task.failure = None
+    task.actions = 0
+    task.current_skill = ""
+    task.detector.rearm()
+    if noise_rng is not None:
+        task.reseed_noise(noise_rng)
+
+
+class RecoveryMDP:
+    """The recovery MDP on a live task, after :func:`begin_recovery`.
+
+    ``mode``: "rc" = 12 primitives then the k nominal options (Discrete(12 + k)); "primitives"
+    = the 12 primitives only (PP); "rlr" = the 12 primitives plus gripper open and close.
+    """
+
+    def __init__(self, task: Task, cfg: EnvConfig | None = None, mode: Mode = "rc") -> None:
+        if mode not in typing.get_args(Mode):
+            raise ValueError(f"unknown mode {mode!r}; choose one of {typing.get_args(Mode)}")
+        self.task, self.cfg, self.mode = task, cfg or EnvConfig(), mode
+        self.n_options = len(task.skill_names) if mode == "rc" else 0
+        self.action_names: tuple[str, ...] = (
+            *PRIMITIVE_NAMES,
+            *(GRIPPER_NAMES if mode == "rlr" else ()),
+            *(f"option:{s}" for s in task.skill_names[: self.n_options]),
+        )
+        self.first_option = len(self.action_names) - self.n_options
+        self.max_primitives = (
+            self.cfg.rlr_max_primitives if mode == "rlr" else self.cfg.max_primitives
+        )
+        self.primitives = 0
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.action_names)
+
+    def reset_counter(self) -> None:
+        self.primitives = 0
+
+    def check_action(self, action: Any) -> int:
+        """The action as an int in range; anything else raises ValueError naming it."""
+        a = np.asarray(action)
+        v = a.reshape(()).item() if a.size == 1 else None
+        if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+            v = int(v)
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise ValueError(f"action must be one integer in [0, {self.n_actions}), got {action!r}")
+        if not 0 <= v < self.n_actions:
+            raise ValueError(
+                f"action {v} out of range: Discrete({self.n_actions}) has 0..{self.n_actions - 1}"
+                f" ({', '.join(self.action_names)})"
+            )
+        return v
+
+    def is_option(self, a: int) -> bool:
+        return a >= self.first_option
+
+    def step(self, action: Any) -> Transition:
+        """Simulate one action (options run to the end of their plan suffix)."""
+        a = self.check_action(action)
+        task = self.task
+        task.actions += 1
+        if self.is_option(a):
+            result = run_plan(task, a - self.first_option)
+            return Transition(
+                float(result.success), True, False, "option", result.success, result.steps,
+                result.failure,
+            )  # fmt: skip
+        ctl, cfg = task.controller, self.cfg
+        start = task.steps
+        kind = "primitive"
+        if a < len(PRIMITIVE_NAMES):
+            a_goal = ctl.goal
+            b_goal = primitive_target(a_goal, a, cfg.step, cfg.turn)
+            moves = [
+                Pose(
+                    a_goal.position + (b_goal.position - a_goal.position) * s,
+                    slerp(a_goal.quat, b_goal.quat, s),
+                )
+                for s in np.linspace(0.0, 1.0, cfg.primitive_steps // 2 + 1)[1:]
+            ]
+        else:
+            kind = "gripper"
+            desc = task.world.robot_desc
+            opening = desc.gripper_open if a == len(PRIMITIVE_NAMES) else desc.gripper_closed
+            ctl.set_gripper(opening)
+            moves = []
+        failure = None
+        for k in range(cfg.primitive_steps):
+            if k < len(moves):
+                ctl.set_goal(moves[k])
+            failure = task.control_step()
+            if failure is not None:
+                break
+        self.primitives += 1
+        success = failure is None and task.goal_reached()
+        terminated = failure is not None or success
+        truncated = not terminated and self.primitives >= self.max_primitives
+        return Transition(
+            float(success), terminated, truncated, kind, success, task.steps - start, failure
+        )
+
+
+def run_recovery(
+    mdp: RecoveryMDP,
+    act: Callable[[np.ndarray], int],
+    finish: Callable[[np.ndarray], int] | None = None,
+) -> RecoveryResult:
+    """Run a recovery policy ``act`` (observation -> action) on the live task until the
+    episode ends. On truncation ``finish`` (PP) may name a plan suffix to run to the end."""
+    mdp.reset_counter()
+    task, steps, actions = mdp.task, 0, []
+    while True:
+        a = int(act(task.observation().astype(np.float32)))
+        t = mdp.step(a)
+        steps += t.sim_steps
+        actions.append(a)
+        if t.terminated or t.truncated:
+            break
+    success, failure = t.success, t.failure
+    if t.truncated and finish is not None:
+        result = run_plan(task, finish(task.observation().astype(np.float32)))
+        steps += result.steps
+        success, failure = result.success, result.failure
+    return RecoveryResult(success, steps, tuple(actions), failure.type if failure else "")
+
+
+class RecoveryEnv(gym.Env):
+    """Recover from a recorded failure with primitives and terminal nominal options.
+
+    ## Description
+    Each episode starts at a failure the nominal plan hit (a record of a failure dataset,
+    restored exactly: physics and Python-side state). The policy moves the end effector with
+    primitives, or hands control back to a suffix of the nominal plan: a terminal *option*.
+
+    ## Action Space
+    ``Discrete(12 + k)``: 0-11 are the primitives +x, -x, +y, -y, +z, -z (``step`` m) and
+    +roll, -roll, +pitch, -pitch, +yaw, -yaw (``turn`` rad), in the END-EFFECTOR (TCP) frame,
+    each one pose target reached over half and held for the rest of ``primitive_steps``
+    control steps (20 Hz), the gripper command kept; 12..12+k-1 run the plan suffix from skill
+    i (pick-place k = 4: GoToGrasp, Pick, GoToGoal, Place; shelves k = 3: Pick, Move, Place).
+    ``mode="primitives"`` (PP) has the 12 primitives only; ``mode="rlr"`` adds gripper open
+    and close (14). Anything else (out of range, non-integer, NaN) raises ``ValueError``.
+
+    ## Observation Space
+    ``Box(-inf, inf, (d,), float32)``: the task's observation (``task.obs_fields``): TCP
+    position (m, world) and rotation (first two matrix columns), finger opening (m), the
+    (noisy, for the shelves) object position (m, world), task fixtures, and the number of
+    recovery actions taken so far (``info["obs_fields"]`` at reset names them).
+
+    ## Rewards
+    Sparse: 1 when the task goal holds (after a primitive or at the end of an option), else
+    0. ``reward_model`` (PP) adds its per-step bonus ``clip(max_k V_k(s'), 0, 1)`` after each
+    primitive; ``oracle`` (Lazy RC) may give an option's 1 without simulating it.
+
+    ## Starting State
+    A failure drawn uniformly from ``split`` of the dataset with the env's ``np_random``;
+    the failure is cleared, the detector re-armed, the future observation noise re-seeded.
+
+    ## Episode End
+    Terminated: the goal holds, the detector fires (absorbing failure, reward 0) or an option
+    ends (terminal by definition). Truncated: ``max_primitives`` primitives (10; RLR 100).
+    The final step's ``info["is_success"]`` tells whether the task was solved.
+
+    ## Arguments
+    ``task`` (pick-place, shelf, cluttered-shelf); ``failures`` (dataset directory; ``None``
+    = the default set, discovered on first use and cached, see :func:`default_failures`);
+    ``split`` ("train", "test", "all"); ``mode``; ``cfg`` (:class:`EnvConfig`);
+    ``max_worlds`` (scenes kept built); ``oracle``; ``reward_model``; ``shard`` = (i, n):
+    draw only from every n-th record starting at i, so each of n vectorised envs keeps its
+    own few scenes built instead of rebuilding one at almost every reset.
+
+    ## Version History
+    - v0: first version.
+    """
+
+    metadata: typing.ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        task: str = "shelf",
+        failures: str | os.PathLike | None = None,
+        split: str = "train",
+        mode: Mode = "rc",
+        cfg: EnvConfig | None = None,
+        max_worlds: int = 8,
+        oracle: OptionOracle | None = None,
+        reward_model: StateValue | None = None,
+        render_mode: str | None = None,
+        shard: tuple[int, int] | None = None,
+    ) -> None:
+        path = Path(failures) if failures is not None else default_failures(task)
+        self.dataset = FailureDataset(path)
+        if self.dataset.task_name != task:
+            raise ValueError(
+                f"{path} is a {self.dataset.task_name!r} failure dataset, not {task!r}"
+            )
+        self.records: list[FailureRecord] = self.dataset.subset(split)
+        if shard is not None:
+            i, n = shard
+            if not 0 <= i < n:
+                raise ValueError(f"shard {shard}: need 0 <= index < count")
+            self.records = self.records[i::n]
+        if not self.records:
+            raise ValueError(f"{path}: split {split!r} (shard {shard}) holds no failures")
+        self._loaded: dict[str, tuple[Any, Any]] = {}
+        self.task = make_task(task, self.dataset.task_config, max_worlds)
+        self.mdp = RecoveryMDP(self.task, cfg, mode)
+        self.oracle, self.reward_model = oracle, reward_model
+        self.render_mode = render_mode
+        self.action_space = gym.spaces.Discrete(self.mdp.n_actions)
+        self.observation_space = gym.spaces.Box(
+            -np.inf, np.inf, (self.task.obs_size,), dtype=np.float32
+        )
+        self.record: FailureRecord | None = None
+        self._obs: np.ndarray | None = None
+
+    def _observe(self) -> np.ndarray:
+        self._obs = self.task.observation().astype(np.float32)
+        return self._obs
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        index = (options or {}).get("record")
+        if index is None:
+            index = int(self.np_random.integers(len(self.records)))
+        self.record = self.records[index]
+        if self.record.id not in self._loaded:
+            self._loaded[self.record.id] = self.record.load()
+        scene, snap = self._loaded[self.record.id]
+        self.task.restore(snap, scene)
+        begin_recovery(self.task, np.random.default_rng(self.np_random.integers(2**63)))
+        self.mdp.reset_counter()
+        info = {"record": self.record.id, "failure_type": self.record.type}
+        return self._observe(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        a = self.mdp.check_action(action)
+        start_obs = self._obs
+        if self.mdp.is_option(a) and self.oracle is not None:
+            option = a - self.mdp.first_option
+            if self.oracle.lazy_success(option, start_obs, self.np_random):
+                self.task.actions += 1
+                return self._finish(Transition(1.0, True, False, "lazy", True, 0, None), a)
+            t = self.mdp.step(a)
+            self.oracle.record(option, start_obs, t.success, t.sim_steps)
+            return self._finish(t, a)
+        t = self.mdp.step(a)
+        if self.reward_model is not None and not t.terminated:
+            bonus = float(np.clip(np.max(self.reward_model.predict(self.task.observation())), 0, 1))
+            t = t._replace(reward=bonus)
+        return self._finish(t, a)
+
+    def _finish(
+        self, t: Transition, a: int
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs = self._observe()
+        info: dict[str, Any] = {"sim_steps": t.sim_steps, "kind": t.kind, "action": a}
+        if t.terminated or t.truncated:
+            info["is_success"] = bool(t.success)
+            info["failure"] = t.failure.type if t.failure is not None else ""
+        if not np.all(np.isfinite(obs)):
+            raise FloatingPointError(f"non-finite observation after action {a}: {obs}")
+        return obs, t.reward, t.terminated, t.truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from rc_bullet.video import CAMERAS
+
+        return self.task.world.render(CAMERAS[self.task.name])
+
+    def close(self) -> None:
+        self.task.close()
+
+
+# -- the default failure sets -------------------------------------------------------------------
+
+
+def cache_dir() -> Path:
+    """Where default failure sets are cached: ``$RC_BULLET_CACHE`` or ``~/.cache/rc_bullet``."""
+    env = os.environ.get("RC_BULLET_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "rc_bullet"
+
+
+def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
+    """The default failure set of ``task``: :data:`DEFAULT_FAILURES` failures discovered with
+    seed :data:`DEFAULT_SEED` on first use (about a minute), then read from the cache.
+
+    Deterministic: the cache key holds the task configuration, so a changed default makes a
+    new set rather than reusing a stale one.
+    """
+    probe = make_task(task, cfg)
+    cfg_json = json.dumps(to_dict(probe.cfg), sort_keys=True)
+    probe.close()
+    key = hashlib.sha256(cfg_json.encode()).hexdigest()[:12]
+    name = f"{task}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
+    path = cache_dir() / "failures" / name
+    if not (path / "manifest.json").exists():
+        try:
+            discover(
+                task, DEFAULT_FAILURES, DEFAULT_SEED, path, cfg, max_runs=25 * DEFAULT_FAILURES
+            )
+        except FileExistsError:
+            pass  # another process finished it first; its rename was atomic
+    return path
+
+
+__all__ = [
+    "DEFAULT_FAILURES",
+    "ENV_IDS",
+    "GRIPPER_NAMES",
+    "OptionOracle",
+    "RecoveryEnv",
+    "RecoveryMDP",
+    "StateValue",
+    "begin_recovery",
+    "cache_dir",
+    "default_failures",
+    "run_recovery",
+]

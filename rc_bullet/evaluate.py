@@ -1,0 +1,243 @@
+"""Evaluation as the paper does it: fresh random episodes, the nominal plan first, the recovery
+policy from the live failure, task success at the end.
+
+Evaluation episodes draw from ``SeedSequence(seed, spawn_key=(EVAL_STREAM, i))``, a stream
+that failure discovery (``spawn_key=(i,)``) never uses, so no evaluation episode is a training
+failure whatever the seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from rc_bullet.config import TaskConfig, TrainConfig, load_yaml
+from rc_bullet.discovery import FailureDataset
+from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
+from rc_bullet.files import write_json
+from rc_bullet.lazy import Preconditions
+from rc_bullet.skills import run_plan
+from rc_bullet.tasks import make_task
+
+EVAL_STREAM = 7_000_001
+MODES = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
+
+
+def eval_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of evaluation episode ``index`` of a run seeded ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(EVAL_STREAM, index)))
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t interval over seeds (the interval is the mean for one value)."""
+    v = np.asarray(values, dtype=float)
+    m = float(v.mean())
+    if len(v) < 2:
+        return m, m, m
+    half = float(stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
+    return m, m - half, m + half
+
+
+class _Spaces(gym.Env):
+    """Only the spaces, so VecNormalize statistics can be loaded without a dataset."""
+
+    def __init__(self, obs_size: int, n_actions: int) -> None:
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(n_actions)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        return np.zeros(self.observation_space.shape, np.float32), {}
+
+    def step(self, action: Any):
+        raise NotImplementedError
+
+
+@dataclass
+class Policy:
+    """A trained recovery policy read from a run directory."""
+
+    run: Path
+    cfg: TrainConfig
+    model: PPO
+    normalizer: VecNormalize
+    preconditions: Preconditions | None
+
+    @property
+    def mode(self) -> str:
+        return MODES[self.cfg.method]
+
+    def act(self, obs: np.ndarray) -> int:
+        x = self.normalizer.normalize_obs(np.asarray(obs, dtype=np.float32)[None])
+        action, _ = self.model.predict(x, deterministic=True)
+        return int(np.asarray(action).reshape(-1)[0])
+
+    def finisher(self) -> Callable[[np.ndarray], int] | None:
+        """PP runs the plan suffix its preconditions rate best at the end of its primitives."""
+        pre = self.preconditions
+        if pre is None:
+            return None
+        return lambda obs: int(np.argmax(pre.predict(obs)))
+
+
+def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
+    """Load ``RUN/model.zip`` (or a checkpoint's), its VecNormalize statistics and, for PP,
+    its precondition models."""
+    run = Path(run)
+    cfg = load_yaml(TrainConfig, run / "config.yaml")
+    model_path = run / model_file
+    if not model_path.exists():
+        raise FileNotFoundError(f"{model_path}: no trained model (is the run complete?)")
+    model = PPO.load(model_path, device="cpu")
+    n_obs = int(model.observation_space.shape[0])
+    venv = DummyVecEnv([lambda: _Spaces(n_obs, int(model.action_space.n))])
+    normalizer = VecNormalize.load(str(model_path.with_name("vecnormalize.pkl")), venv)
+    normalizer.training, normalizer.norm_reward = False, False
+    pre = None
+    if cfg.method == "pp":
+        n_skills = len(make_task(cfg.task).skill_names)
+        pre = Preconditions.load(run / "preconditions", n_skills)
+    return Policy(run, cfg, model, normalizer, pre)
+
+
+def task_config_of(policy: Policy) -> TaskConfig:
+    """The task configuration the policy was trained under (that of its failure dataset)."""
+    try:
+        return FailureDataset(policy.cfg.failures).task_config
+    except Exception:  # dataset moved: the defaults are what datasets record by default
+        return TaskConfig()
+
+
+def evaluate(
+    task_name: str,
+    runs: Sequence[str | Path],
+    episodes: int,
+    seed: int,
+    progress: Callable[[int, int], None] | None = None,
+    save: bool = True,
+) -> dict[str, Any]:
+    """Evaluate the policies of ``runs`` on the same ``episodes`` fresh episodes.
+
+    Returns ``{"task", "episodes", "seed", "nominal_success", "overall_success",
+    "recovery_success", "ci95", "runs": [...]}``: overall and recovery success are means over
+    the runs, ``ci95`` their Student-t interval (one run: the Wilson interval over episodes).
+    With ``save`` each run gets ``RUN/eval.json``.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    policies = [load_policy(r) for r in runs]
+    for p in policies:
+        if p.cfg.task != task_name:
+            raise ValueError(f"{p.run} was trained on {p.cfg.task!r}, not {task_name!r}")
+    cfg = task_config_of(policies[0]) if policies else TaskConfig()
+    task = make_task(task_name, cfg)
+    nominal, failed = 0, 0
+    recovered = [0] * len(policies)
+    try:
+        for i in range(episodes):
+            rng = eval_rng(seed, i)
+            task.reset(rng)
+            result = run_plan(task)
+            if result.success:
+                nominal += 1
+            elif result.failure is not None:
+                failed += 1
+                snap, scene = task.save(), task.scene
+                noise_seed = int(rng.integers(2**63))
+                for j, p in enumerate(policies):
+                    task.restore(snap, scene)
+                    begin_recovery(task, np.random.default_rng(noise_seed))
+                    mdp = RecoveryMDP(task, p.cfg.env, p.mode)
+                    recovered[j] += run_recovery(mdp, p.act, p.finisher()).success
+            if progress is not None:
+                progress(i + 1, episodes)
+    finally:
+        task.close()
+    per_run = []
+    for p, r in zip(policies, recovered, strict=True):
+        entry = {
+            "run": str(p.run),
+            "method": p.cfg.method,
+            "train_seed": p.cfg.seed,
+            "overall_success": (nominal + r) / episodes,
+            "recovery_success": r / failed if failed else 0.0,
+            "recovered": r,
+        }
+        per_run.append(entry)
+        if save:
+            write_json(
+                p.run / "eval.json",
+                {
+                    "task": task_name,
+                    "episodes": episodes,
+                    "seed": seed,
+                    "nominal_success": nominal / episodes,
+                    "failures": failed,
+                    "ci95": list(wilson(nominal + r, episodes)),
+                    **entry,
+                },
+            )
+    if per_run:
+        overall, lo, hi = mean_ci([e["overall_success"] for e in per_run])
+        if len(per_run) == 1:
+            lo, hi = wilson(nominal + recovered[0], episodes)
+        rec = float(np.mean([e["recovery_success"] for e in per_run]))
+    else:
+        overall, rec = nominal / episodes, 0.0
+        lo, hi = wilson(nominal, episodes)
+    return {
+        "task": task_name,
+        "episodes": episodes,
+        "seed": seed,
+        "nominal_success": nominal / episodes,
+        "overall_success": overall,
+        "recovery_success": rec,
+        "ci95": [lo, hi],
+        "failures": failed,
+        "runs": per_run,
+    }
+
+
+def score_records(
+    env: Any, act: Callable[[np.ndarray], int], finish: Callable[[np.ndarray], int] | None
+) -> tuple[float, int]:
+    """Recovery success of ``act`` over every record of a :class:`RecoveryEnv`'s split (the
+    learning-curve metric); returns the rate and the control steps it simulated."""
+    wins, steps = 0, 0
+    for k in range(len(env.records)):
+        env.reset(seed=k, options={"record": k})
+        r = run_recovery(env.mdp, act, finish)
+        wins += r.success
+        steps += r.sim_steps
+    return wins / len(env.records), steps
+
+
+__all__ = [
+    "EVAL_STREAM",
+    "Policy",
+    "eval_rng",
+    "evaluate",
+    "load_policy",
+    "mean_ci",
+    "score_records",
+    "wilson",
+]

@@ -1,0 +1,25 @@
+"""Gymnasium registration of the RC environments (``import rc_bullet`` runs it).
+
+Only entry-point strings are registered, so importing rc_bullet stays light: PyBullet and the
+tasks load when an env is made.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+ENV_IDS: dict[str, str] = {
+    "pick-place": "rc_bullet/PickPlaceRecovery-v0",
+    "shelf": "rc_bullet/ShelfRecovery-v0",
+    "cluttered-shelf": "rc_bullet/ClutteredShelfRecovery-v0",
+}
+
+
+def register_envs() -> None:
+    """Register every id in :data:`ENV_IDS` (idempotent)."""
+    for task, env_id in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="rc_bullet.envs:RecoveryEnv", kwargs={"task": task})
+
+
+__all__ = ["ENV_IDS", "register_envs"]

@@ -1,0 +1,287 @@
+"""Table I, the learning curves and the nominal-option counts of a sweep directory.
+
+Reads ``RUNS_DIR/<task>/<method>/seed<S>/`` (eval.json, curve.json, progress.jsonl,
+result.json; see rc_bullet.sweep) and writes:
+
+- ``table1.md`` / ``table1.csv``: overall success per task of Nom, Nom+RC, Nom+Lazy RC,
+  Nom+PP, Nom+RLR; mean over seeds with a 95 % Student-t interval (Nom: the Wilson interval
+  over the evaluation episodes, which every run of a task shares), plus Lazy RC's savings;
+- ``curves_<task>.png``: test-split recovery success vs simulated control steps, mean and
+  min-max over seeds;
+- ``options_<task>.png``: the paper's Fig. 8, how often RC picks each nominal option in each
+  120-action rollout, mean over seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from rc_bullet.config import METHODS, TASKS
+from rc_bullet.evaluate import mean_ci, wilson
+from rc_bullet.files import atomic_write
+
+LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
+COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3"}
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def collect(root: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
+    """{task: {method: [run, ...]}} of every run directory with a complete training."""
+    root = Path(root)
+    found: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    for task in TASKS:
+        for method in METHODS:
+            for run in sorted((root / task / method).glob("seed*")):
+                result = _read_json(run / "result.json")
+                if not result or not result.get("complete"):
+                    continue
+                progress = []
+                if (run / "progress.jsonl").exists():
+                    progress = [
+                        json.loads(x) for x in (run / "progress.jsonl").read_text().split("\n") if x
+                    ]
+                found.setdefault(task, {}).setdefault(method, []).append(
+                    {
+                        "dir": run,
+                        "result": result,
+                        "eval": _read_json(run / "eval.json"),
+                        "curve": _read_json(run / "curve.json") or [],
+                        "progress": progress,
+                    }
+                )
+    return found
+
+
+def _curve_grid(runs: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """Every run's curve interpolated on a common grid of control steps: (grid, values)."""
+    end = min(r["curve"][-1]["sim_steps"] for r in runs)
+    grid = np.linspace(0, end, 41)
+    values = np.stack(
+        [
+            np.interp(
+                grid,
+                [p["sim_steps"] for p in r["curve"]],
+                [p["test_success"] for p in r["curve"]],
+            )
+            for r in runs
+        ]
+    )
+    return grid, values
+
+
+def steps_to_reach(grid: np.ndarray, mean: np.ndarray, level: float) -> float | None:
+    """First control-step count at which the (interpolated) mean curve reaches ``level``."""
+    above = np.nonzero(mean >= level - 1e-12)[0]
+    if not len(above):
+        return None
+    i = int(above[0])
+    if i == 0:
+        return float(grid[0])
+    x0, x1, y0, y1 = grid[i - 1], grid[i], mean[i - 1], mean[i]
+    return float(x0 + (level - y0) / (y1 - y0) * (x1 - x0)) if y1 != y0 else float(x1)
+
+
+def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, Any]]:
+    rows = []
+    for task, methods in found.items():
+        evals = [r["eval"] for runs in methods.values() for r in runs if r["eval"]]
+        if not evals:
+            continue
+        episodes = evals[0]["episodes"]
+        nom = float(np.mean([e["nominal_success"] for e in evals]))
+        lo, hi = wilson(round(nom * episodes), episodes)
+        rows.append(
+            {
+                "task": task,
+                "entry": "Nom",
+                "mean": nom,
+                "lo": lo,
+                "hi": hi,
+                "seeds": len(evals),
+                "episodes": episodes,
+            }
+        )
+        for method in METHODS:
+            ev = [r["eval"] for r in methods.get(method, []) if r["eval"]]
+            if not ev:
+                continue
+            m, lo, hi = mean_ci([e["overall_success"] for e in ev])
+            if len(ev) == 1:  # one seed: the binomial interval over its episodes
+                lo, hi = ev[0]["ci95"]
+            rows.append(
+                {
+                    "task": task,
+                    "entry": LABELS[method],
+                    "mean": m,
+                    "lo": lo,
+                    "hi": hi,
+                    "seeds": len(ev),
+                    "episodes": ev[0]["episodes"],
+                }
+            )
+    return rows
+
+
+def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | None:
+    """Control steps Lazy RC needs to reach RC's final (mean) test-split success."""
+    rc, lazy = methods.get("rc", []), methods.get("lazy-rc", [])
+    if not rc or not lazy:
+        return None
+    g_rc, v_rc = _curve_grid(rc)
+    g_lz, v_lz = _curve_grid(lazy)
+    target = float(v_rc.mean(0)[-1])
+    rc_steps = steps_to_reach(g_rc, v_rc.mean(0), target)
+    lz_steps = steps_to_reach(g_lz, v_lz.mean(0), target)
+    return {
+        "rc_final_test_success": target,
+        "rc_steps": rc_steps,
+        "rc_budget": float(g_rc[-1]),
+        "lazy_steps": lz_steps,
+        "lazy_final_test_success": float(v_lz.mean(0)[-1]),
+        "saving_vs_budget": None if lz_steps is None else 1.0 - lz_steps / float(g_rc[-1]),
+    }
+
+
+def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
+    entries = ["Nom", *[LABELS[m] for m in METHODS]]
+    out = io.StringIO()
+    out.write("| task | " + " | ".join(entries) + " |\n")
+    out.write("|---" * (len(entries) + 1) + "|\n")
+    for task in found:
+        cells = []
+        for e in entries:
+            r = next((x for x in rows if x["task"] == task and x["entry"] == e), None)
+            if r is None:
+                cells.append("-")
+                continue
+            pct = f"{100 * r['mean']:.1f} [{100 * r['lo']:.1f}, {100 * r['hi']:.1f}]"
+            cells.append(f"{pct} (n={r['seeds']})")
+        out.write(f"| {task} | " + " | ".join(cells) + " |\n")
+    out.write(
+        "\nOverall success (%) on fresh random episodes: the nominal plan, then the recovery "
+        "policy from the live failure. Mean over seeds [95 % Student-t interval over seeds] "
+        "(n = seeds; with one seed, and for Nom, the Wilson interval over the evaluation "
+        "episodes, which every run of a task shares).\n"
+    )
+    for task, methods in found.items():
+        s = lazy_savings(methods)
+        if s is None:
+            continue
+        out.write(f"\n### Lazy RC on {task}\n\n")
+        lz = "not reached" if s["lazy_steps"] is None else f"{s['lazy_steps']:.0f}"
+        fewer = s["saving_vs_budget"]
+        out.write(
+            f"RC's final mean test-split recovery success {100 * s['rc_final_test_success']:.1f} "
+            f"% (budget {s['rc_budget']:.0f} control steps). Lazy RC reaches it at {lz} control "
+            f"steps{'' if fewer is None else f' ({100 * fewer:.0f} % fewer)'}; its own final "
+            f"{100 * s['lazy_final_test_success']:.1f} %.\n\n"
+        )
+        stats = [r["result"].get("lazy") for r in methods["lazy-rc"] if r["result"].get("lazy")]
+        if stats:
+            out.write(
+                "| option | precision | recall | lazy-hit rate | steps saved | active seeds |\n"
+            )
+            out.write("|---|---|---|---|---|---|\n")
+            for k in range(len(stats[0])):
+                col = [s[k] for s in stats]
+                out.write(
+                    f"| {k} | {np.mean([c['precision'] for c in col]):.3f} | "
+                    f"{np.mean([c['recall'] for c in col]):.3f} | "
+                    f"{np.mean([c['hit_rate'] for c in col]):.3f} | "
+                    f"{np.mean([c['steps_saved'] for c in col]):.0f} | "
+                    f"{sum(bool(c['active']) for c in col)}/{len(col)} |\n"
+                )
+            out.write(
+                "\nPer option, mean over seeds at the end of training: precision and recall on "
+                "the confirmation split, lazy-hit rate = lazy rewards / times chosen, steps saved "
+                "= control steps not simulated.\n"
+            )
+    return out.getvalue()
+
+
+def _plot_curves(task: str, methods: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method in METHODS:
+        runs = [r for r in methods.get(method, []) if r["curve"]]
+        if not runs:
+            continue
+        grid, v = _curve_grid(runs)
+        ax.plot(
+            grid, v.mean(0), color=COLORS[method], label=f"{LABELS[method][4:]} (n={len(runs)})"
+        )
+        ax.fill_between(grid, v.min(0), v.max(0), color=COLORS[method], alpha=0.2)
+    ax.set_xlabel("simulated control steps")
+    ax.set_ylabel("recovery success (test failures)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"{task}: learning curves (mean, min-max over seeds)")
+    ax.legend()
+    _save(fig, path)
+
+
+def _plot_options(task: str, runs: list[dict[str, Any]], names: list[str], path: Path) -> None:
+    rows = [r["progress"] for r in runs if r["progress"]]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if rows:
+        n = min(len(p) for p in rows)
+        counts = np.array([[row["options"] for row in p[:n]] for p in rows], dtype=float)
+        for k in range(counts.shape[2]):
+            label = names[k] if k < len(names) else f"option {k}"
+            ax.plot(np.arange(1, n + 1), counts[:, :, k].mean(0), label=label)
+    ax.set_xlabel("rollout (120 actions each)")
+    ax.set_ylabel("times chosen per rollout")
+    ax.set_title(f"{task}: nominal options chosen by RC (mean over {len(rows)} seeds)")
+    if rows:
+        ax.legend()
+    _save(fig, path)
+
+
+def _save(fig: Any, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())
+
+
+def write_report(root: str | Path, out: str | Path) -> list[Path]:
+    """Write Table I (Markdown, CSV) and the plots; returns the files written."""
+    from rc_bullet.tasks import TASK_CLASSES
+
+    found = collect(root)
+    if not found:
+        raise FileNotFoundError(f"{root}: no complete runs (RUNS_DIR/<task>/<method>/seed<S>)")
+    out = Path(out)
+    rows = table(found)
+    files = [out / "table1.md", out / "table1.csv"]
+    atomic_write(files[0], _markdown(rows, found).encode())
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["task", "entry", "mean", "lo", "hi", "seeds", "episodes"])
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write(files[1], buf.getvalue().encode())
+    for task, methods in found.items():
+        files.append(out / f"curves_{task}.png")
+        _plot_curves(task, methods, files[-1])
+        if methods.get("rc"):
+            files.append(out / f"options_{task}.png")
+            _plot_options(task, methods["rc"], list(TASK_CLASSES[task].skill_names), files[-1])
+    return files
+
+
+__all__ = ["collect", "lazy_savings", "steps_to_reach", "table", "write_report"]

@@ -1,0 +1,375 @@
+"""Training a recovery policy with Stable-Baselines3 PPO: RC, Lazy RC, PP and RLR.
+
+A run directory holds::
+
+    config.yaml          the resolved TrainConfig (``--resume`` reads it back)
+    progress.jsonl       one line per PPO rollout: control steps, option counts, lazy stats
+    curve.json           the learning curve: test-split recovery success vs control steps
+    checkpoint/          the latest checkpoint (model, VecNormalize, counters, lazy data)
+    tb/                  TensorBoard logs
+    preconditions/       PP only: the frozen LightGBM precondition models (text)
+    model.zip, vecnormalize.pkl, result.json    written when the run is complete
+
+The budget ``timesteps`` counts simulated control steps (nominal options included, lazy
+rewards free), so PPO is stopped by a callback, not by its own action count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+from rc_bullet.config import TrainConfig, load_yaml, to_dict
+from rc_bullet.discovery import FailureDataset
+from rc_bullet.envs import RecoveryEnv
+from rc_bullet.evaluate import MODES, score_records
+from rc_bullet.files import atomic_write, write_json
+from rc_bullet.lazy import OptionClassifiers, Preconditions
+
+RESULT = "result.json"
+
+
+def is_complete(run: str | Path) -> bool:
+    """True when ``run`` holds a finished training run."""
+    path = Path(run) / RESULT
+    try:
+        return bool(json.loads(path.read_text()).get("complete"))
+    except (OSError, ValueError):
+        return False
+
+
+def _save_config(cfg: TrainConfig, out: Path) -> None:
+    atomic_write(out / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())
+
+
+class _Run(BaseCallback):
+    """Counts simulated control steps, stops PPO at the budget, logs each rollout, refits the
+    Lazy RC classifiers, scores the learning curve and writes checkpoints."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        super().__init__()
+        self.t = trainer
+        self._reset_rollout()
+
+    def _reset_rollout(self) -> None:
+        self.options: Counter[int] = Counter()
+        self.kinds: Counter[str] = Counter()
+        self.episodes = self.successes = self.real_episodes = self.real_successes = 0
+
+    def _on_step(self) -> bool:
+        t = self.t
+        first = t.first_option
+        for info in self.locals["infos"]:
+            t.sim_steps += int(info["sim_steps"])
+            self.kinds[info["kind"]] += 1
+            if info["kind"] in ("option", "lazy"):
+                self.options[int(info["action"]) - first] += 1
+            if "is_success" in info:
+                self.episodes += 1
+                self.successes += bool(info["is_success"])
+                if info["kind"] != "lazy":
+                    self.real_episodes += 1
+                    self.real_successes += bool(info["is_success"])
+        if t.pbar is not None:
+            t.pbar.n = min(t.sim_steps, t.cfg.timesteps)
+            t.pbar.refresh()
+        if t.sim_steps >= t.next_eval:
+            t.score()
+        if t.sim_steps >= t.next_checkpoint:
+            t.checkpoint()
+        return t.sim_steps < t.cfg.timesteps
+
+    def _on_rollout_end(self) -> None:
+        t = self.t
+        row: dict[str, Any] = {
+            "sim_steps": t.sim_steps,
+            "actions": int(self.model.num_timesteps),
+            "episodes": self.episodes,
+            "success_rate": self.successes / self.episodes if self.episodes else None,
+            "real_success_rate": (
+                self.real_successes / self.real_episodes if self.real_episodes else None
+            ),
+            "kinds": dict(self.kinds),
+            "options": [self.options.get(k, 0) for k in range(t.n_options)],
+            "wall_s": round(time.perf_counter() - t.start_wall, 2),
+        }
+        if t.oracle is not None:
+            t.oracle.refit()
+            row["lazy"] = t.oracle.log()
+            for k, s in enumerate(row["lazy"]):
+                for key in ("precision", "recall", "hit_rate", "steps_saved"):
+                    self.logger.record(f"lazy/option{k}_{key}", s[key])
+        self.logger.record("rc/sim_steps", t.sim_steps)
+        if row["real_success_rate"] is not None:
+            self.logger.record("rc/train_success", row["real_success_rate"])
+        for k, n in enumerate(row["options"]):
+            self.logger.record(f"rc/option{k}_count", n)
+        with open(t.out / "progress.jsonl", "a") as fh:
+            fh.write(json.dumps(row) + "\n")
+        self._reset_rollout()
+
+
+class Trainer:
+    """One training run (see the module docstring for what it writes)."""
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, progress: bool = True) -> None:
+        if not cfg.failures:
+            raise ValueError("TrainConfig.failures: name a failure dataset directory")
+        self.cfg, self.out = cfg, Path(out)
+        self.progress = progress
+        self.dataset = FailureDataset(cfg.failures)
+        if self.dataset.task_name != cfg.task:
+            raise ValueError(
+                f"{cfg.failures} is a {self.dataset.task_name!r} dataset, not {cfg.task!r}"
+            )
+        self.mode = MODES[cfg.method]
+        self.sim_steps = 0
+        self.curve: list[dict[str, float]] = []
+        self.next_eval = 0
+        self.next_checkpoint = cfg.checkpoint_every
+        self.pbar: Any = None
+        self.start_wall = time.perf_counter()
+        self.oracle: OptionClassifiers | None = None
+        self.preconditions: Preconditions | None = None
+
+    # -- building ------------------------------------------------------------------------------
+
+    def _setup(self) -> None:
+        cfg = self.cfg
+        torch.set_num_threads(cfg.torch_threads)
+        n_skills = len(self.dataset.manifest["skill_names"])
+        if cfg.method == "lazy-rc":
+            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(1,)))
+            self.oracle = OptionClassifiers(n_skills, cfg.lazy, rng, seed=cfg.seed)
+        if cfg.method == "pp":
+            pre_dir = self.out / "preconditions"
+            if pre_dir.exists():
+                self.preconditions = Preconditions.load(pre_dir, n_skills)
+            else:
+                self.preconditions, report = Preconditions.fit(
+                    self.dataset.trajectories(), n_skills, cfg.lazy, cfg.seed
+                )
+                tmp = Path(tempfile.mkdtemp(dir=self.out, prefix=".preconditions"))
+                self.preconditions.save(tmp)
+                write_json(tmp / "report.json", report)
+                os.replace(tmp, pre_dir)
+
+        n_envs = cfg.ppo.n_envs
+        n_train = len(self.dataset.subset("train"))
+
+        def make(i: int) -> Callable[[], RecoveryEnv]:
+            return lambda: RecoveryEnv(
+                cfg.task,
+                cfg.failures,
+                split="train",
+                mode=self.mode,
+                cfg=cfg.env,
+                max_worlds=cfg.max_worlds,
+                oracle=self.oracle,
+                reward_model=self.preconditions,
+                shard=(i, n_envs) if n_train >= n_envs else None,
+            )
+
+        self.venv = DummyVecEnv([make(i) for i in range(n_envs)])
+        self.first_option = self.venv.envs[0].mdp.first_option
+        self.n_options = self.venv.envs[0].mdp.n_options
+        self.eval_env = RecoveryEnv(
+            cfg.task, cfg.failures, "test", self.mode, cfg.env, cfg.max_worlds
+        )
+
+    def _new_model(self) -> tuple[PPO, VecNormalize]:
+        cfg, p = self.cfg, self.cfg.ppo
+        self.venv.seed(cfg.seed)
+        vn = VecNormalize(VecMonitor(self.venv), norm_obs=True, norm_reward=False, gamma=p.gamma)
+        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[p.activation]
+        model = PPO(
+            "MlpPolicy",
+            vn,
+            learning_rate=p.learning_rate,
+            n_steps=p.n_steps,
+            batch_size=p.batch_size,
+            n_epochs=p.n_epochs,
+            gamma=p.gamma,
+            gae_lambda=p.gae_lambda,
+            clip_range=p.clip_range,
+            ent_coef=p.ent_coef,
+            vf_coef=p.vf_coef,
+            max_grad_norm=p.max_grad_norm,
+            policy_kwargs={
+                "net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
+                "activation_fn": act,
+            },
+            tensorboard_log=str(self.out / "tb"),
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
+        )
+        return model, vn
+
+    # -- what the callback calls ---------------------------------------------------------------
+
+    def act(self, obs: np.ndarray) -> int:
+        x = self.vn.normalize_obs(np.asarray(obs, dtype=np.float32)[None])
+        action, _ = self.model.predict(x, deterministic=True)
+        return int(np.asarray(action).reshape(-1)[0])
+
+    def score(self) -> None:
+        """One learning-curve point: deterministic recovery success on the test split."""
+        pre = self.preconditions
+        finish = None if pre is None else (lambda obs: int(np.argmax(pre.predict(obs))))
+        rate, steps = score_records(self.eval_env, self.act, finish)
+        self.curve.append({"sim_steps": self.sim_steps, "test_success": rate, "eval_steps": steps})
+        write_json(self.out / "curve.json", self.curve)
+        self.next_eval = (self.sim_steps // self.cfg.eval_every + 1) * self.cfg.eval_every
+
+    def checkpoint(self) -> None:
+        """Write the latest checkpoint atomically (a directory renamed over the old one)."""
+        tmp = Path(tempfile.mkdtemp(dir=self.out, prefix=".checkpoint"))
+        self.model.save(tmp / "model.zip")
+        self.vn.save(str(tmp / "vecnormalize.pkl"))
+        write_json(
+            tmp / "state.json",
+            {
+                "sim_steps": self.sim_steps,
+                "num_timesteps": int(self.model.num_timesteps),
+                "curve": self.curve,
+                "next_eval": self.next_eval,
+                "resumes": self.resumes,
+            },
+        )
+        if self.oracle is not None:
+            self.oracle.save(tmp / "lazy")
+        old = self.out / "checkpoint"
+        if old.exists():
+            trash = Path(tempfile.mkdtemp(dir=self.out, prefix=".old-checkpoint"))
+            os.replace(old, trash / "c")
+            os.replace(tmp, old)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, old)
+        every = self.cfg.checkpoint_every
+        self.next_checkpoint = (self.sim_steps // every + 1) * every
+
+    # -- the run -------------------------------------------------------------------------------
+
+    def run(self, resume: bool = False) -> dict[str, Any]:
+        cfg, out = self.cfg, self.out
+        out.mkdir(parents=True, exist_ok=True)
+        self._setup()
+        self.resumes = 0
+        ckpt = out / "checkpoint"
+        if resume and ckpt.exists():
+            state = json.loads((ckpt / "state.json").read_text())
+            self.resumes = int(state["resumes"]) + 1
+            self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
+            vn = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), VecMonitor(self.venv))
+            model = PPO.load(ckpt / "model.zip", env=vn, device="cpu")
+            model.tensorboard_log = str(out / "tb")
+            self.sim_steps = int(state["sim_steps"])
+            self.curve = state["curve"]
+            self.next_eval = int(state["next_eval"])
+            self.next_checkpoint = (self.sim_steps // cfg.checkpoint_every + 1) * (
+                cfg.checkpoint_every
+            )
+            if self.oracle is not None:
+                self.oracle.load(ckpt / "lazy")
+        else:
+            model, vn = self._new_model()
+        self.model, self.vn = model, vn
+        _save_config(cfg, out)
+        if self.progress:
+            from tqdm.auto import tqdm
+
+            self.pbar = tqdm(
+                total=cfg.timesteps,
+                initial=self.sim_steps,
+                desc=f"train {cfg.task} {cfg.method} seed {cfg.seed}",
+                unit="step",
+                smoothing=0.05,
+            )
+        try:
+            if self.sim_steps < cfg.timesteps:
+                model.learn(
+                    total_timesteps=10**9,
+                    callback=_Run(self),
+                    reset_num_timesteps=not resume,
+                    tb_log_name="ppo",
+                )
+        finally:
+            if self.pbar is not None:
+                self.pbar.close()
+        if not self.curve or self.curve[-1]["sim_steps"] < self.sim_steps:
+            self.score()
+        self.checkpoint()
+        model.save(out / "model.zip")
+        vn.save(str(out / "vecnormalize.pkl"))
+        result = {
+            "complete": True,
+            "task": cfg.task,
+            "method": cfg.method,
+            "seed": cfg.seed,
+            "sim_steps": self.sim_steps,
+            "actions": int(model.num_timesteps),
+            "final_test_success": self.curve[-1]["test_success"],
+            "wall_s": round(time.perf_counter() - self.start_wall, 1),
+        }
+        if self.oracle is not None:
+            result["lazy"] = self.oracle.log()
+        write_json(out / RESULT, result)
+        self.close()
+        return result
+
+    def close(self) -> None:
+        for env in self.venv.envs:
+            env.close()
+        self.eval_env.close()
+
+
+def train(
+    cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True
+) -> dict[str, Any]:
+    """Train ``cfg`` into the run directory ``out``; ``resume`` continues its checkpoint.
+
+    A directory that already holds a different run is refused; a complete run is returned
+    as it is.
+    """
+    out = Path(out)
+    if (out / "config.yaml").exists():
+        saved = load_yaml(TrainConfig, out / "config.yaml")
+        if not resume:
+            raise FileExistsError(f"{out} already holds a run; pass --resume to continue it")
+        if saved != cfg:
+            changed = [
+                f.name
+                for f in dataclasses.fields(cfg)
+                if getattr(saved, f.name) != getattr(cfg, f.name) and f.name != "timesteps"
+            ]
+            if changed:
+                raise ValueError(f"{out}: resume with a different config ({changed})")
+        if is_complete(out) and saved.timesteps >= cfg.timesteps:
+            return json.loads((out / RESULT).read_text())
+    return Trainer(cfg, out, progress).run(resume=resume)
+
+
+def resume_config(run: str | Path, timesteps: int | None = None) -> TrainConfig:
+    """The saved config of ``run`` (with a new budget, to train longer)."""
+    cfg = load_yaml(TrainConfig, Path(run) / "config.yaml")
+    return dataclasses.replace(cfg, timesteps=timesteps) if timesteps else cfg
+
+
+__all__ = ["Trainer", "is_complete", "resume_config", "train"]

@@ -1,0 +1,125 @@
+"""Training, evaluation, report and sweep on tiny budgets (learn a few hundred steps)."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from rc_bullet.cli import main
+from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml
+from rc_bullet.evaluate import evaluate, load_policy, mean_ci, wilson
+from rc_bullet.report import steps_to_reach, write_report
+from rc_bullet.sweep import plan_jobs, run_job
+from rc_bullet.train import is_complete, train
+
+TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
+
+
+def tiny(datasets, method, **kw) -> TrainConfig:
+    base = dict(
+        task="shelf", method=method, failures=str(datasets["shelf"]), timesteps=256,
+        eval_every=10_000, checkpoint_every=10_000, ppo=TINY,
+    )  # fmt: skip
+    return TrainConfig(**{**base, **kw})
+
+
+@pytest.mark.parametrize("method", ["rc", "lazy-rc", "pp", "rlr"])
+def test_train_each_method_writes_a_complete_run(datasets, tmp_path, method):
+    run = tmp_path / method
+    result = train(tiny(datasets, method), run, progress=False)
+    assert result["complete"] and result["sim_steps"] >= 256 and is_complete(run)
+    for f in ("config.yaml", "model.zip", "vecnormalize.pkl", "curve.json", "checkpoint"):
+        assert (run / f).exists(), f
+    assert any((run / "tb").rglob("events.*"))
+    assert load_yaml(TrainConfig, run / "config.yaml") == tiny(datasets, method)
+    assert (run / "preconditions").exists() == (method == "pp")
+    policy = load_policy(run)
+    n = {"rc": 15, "lazy-rc": 15, "pp": 12, "rlr": 14}[method]
+    assert policy.model.action_space.n == n
+
+
+def test_same_seed_same_run(datasets, tmp_path):
+    a = train(tiny(datasets, "rc", timesteps=400), tmp_path / "a", progress=False)
+    b = train(tiny(datasets, "rc", timesteps=400), tmp_path / "b", progress=False)
+    assert a["sim_steps"] == b["sim_steps"] and a["actions"] == b["actions"]
+    assert (tmp_path / "a" / "progress.jsonl").read_text() != ""
+
+    def rows(run):
+        lines = (tmp_path / run / "progress.jsonl").read_text().splitlines()
+        return [{k: v for k, v in json.loads(x).items() if k != "wall_s"} for x in lines]
+
+    assert rows("a") == rows("b")
+
+
+def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
+    run = tmp_path / "r"
+    first = train(tiny(datasets, "lazy-rc"), run, progress=False)
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(tiny(datasets, "lazy-rc"), run, progress=False)
+    with pytest.raises(ValueError, match="different config"):
+        train(tiny(datasets, "lazy-rc", seed=3), run, resume=True, progress=False)
+    again = train(tiny(datasets, "lazy-rc", timesteps=600), run, resume=True, progress=False)
+    assert again["sim_steps"] >= 600 > first["sim_steps"]
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["resumes"] == 1
+
+
+def test_train_config_yaml_rejects_unknown_keys(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("ppo:\n  n_steps: 12\n  n_stepz: 3\n")
+    with pytest.raises(ConfigError, match="n_stepz"):
+        load_yaml(TrainConfig, f)
+    with pytest.raises(ConfigError, match="multiple of batch_size"):
+        replace(TINY, batch_size=7)
+
+
+def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
+    root = tmp_path / "sweep"
+    runs = []
+    for method, seed in (("rc", 0), ("rc", 1), ("lazy-rc", 0)):
+        run = root / "shelf" / method / f"seed{seed}"
+        train(tiny(datasets, method, seed=seed), run, progress=False)
+        runs.append(run)
+    res = evaluate("shelf", runs[:2], 4, seed=5)
+    assert set(res) >= {"task", "episodes", "nominal_success", "overall_success",
+                        "recovery_success", "ci95"}  # fmt: skip
+    assert res["overall_success"] >= res["nominal_success"]
+    assert res["ci95"][0] <= res["overall_success"] <= res["ci95"][1]
+    assert json.loads((runs[0] / "eval.json").read_text())["episodes"] == 4
+    assert main(["evaluate", "--task", "shelf", "--policy", str(runs[2]), "--episodes", "4",
+                 "--seed", "5", "--json", "--quiet"]) == 0  # fmt: skip
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["nominal_success"] == res["nominal_success"]  # the same fresh episodes
+    files = write_report(root, tmp_path / "report")
+    names = {f.name for f in files}
+    assert {"table1.md", "table1.csv", "curves_shelf.png", "options_shelf.png"} <= names
+    table = (tmp_path / "report" / "table1.md").read_text()
+    assert "| shelf |" in table and "(n=2)" in table
+    with pytest.raises(FileNotFoundError, match="no complete runs"):
+        write_report(tmp_path / "empty", tmp_path / "r2")
+
+
+def test_sweep_jobs_are_seed_major_and_skip_when_done(datasets, tmp_path):
+    jobs = plan_jobs(tmp_path, ["shelf"], ["rc", "pp"], [0, 1], 256, 2, 1)
+    assert [(j.cfg.method, j.cfg.seed) for j in jobs] == [
+        ("rc", 0), ("pp", 0), ("rc", 1), ("pp", 1)
+    ]  # fmt: skip
+    job = jobs[0]
+    job = replace(job, cfg=replace(job.cfg, failures=str(datasets["shelf"]), ppo=TINY,
+                                   eval_every=10_000))  # fmt: skip
+    first = run_job(job)
+    assert not first["skipped"] and (tmp_path / "shelf" / "rc" / "seed0" / "eval.json").exists()
+    assert run_job(job)["skipped"]
+
+
+def test_intervals():
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    lo, hi = wilson(50, 100)
+    assert lo < 0.5 < hi and hi - lo == pytest.approx(0.19, abs=0.01)
+    m, lo, hi = mean_ci([0.8, 0.9, 1.0])
+    assert m == pytest.approx(0.9) and lo < 0.9 < hi
+    assert mean_ci([0.7]) == (0.7, 0.7, 0.7)
+    import numpy as np
+
+    grid = np.array([0.0, 10.0, 20.0])
+    assert steps_to_reach(grid, np.array([0.0, 0.5, 1.0]), 0.75) == pytest.approx(15.0)
+    assert steps_to_reach(grid, np.array([0.0, 0.5, 0.6]), 0.75) is None
