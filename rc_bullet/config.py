@@ -380,7 +380,9 @@ class TaskConfig:
 
     ``obs_noise_std`` (m, x/y/z) is the Gaussian noise on the observed target position
     (shelf tasks; the paper's 0 / 1 / 2 cm), resampled every ``noise_period`` control steps
-    (20 = once a second at 20 Hz). ``None`` takes the task's default (no noise for pick-place).
+    (20 = once a second at 20 Hz). ``obs_yaw_noise_std`` (rad) is the Gaussian noise on the
+    observed target yaw, resampled with it. ``None`` takes the task's default (pick-place: no
+    position noise, a yaw error; shelves: no yaw error).
     """
 
     scene: SceneConfig = SceneConfig()
@@ -390,12 +392,17 @@ class TaskConfig:
     detector: DetectorConfig = DetectorConfig()
     skills: SkillConfig = SkillConfig()
     obs_noise_std: tuple[float, float, float] | None = None
+    obs_yaw_noise_std: float | None = None
     noise_period: int = 20
 
     def __post_init__(self) -> None:
         _positive(self, "noise_period")
         if self.obs_noise_std is not None and any(s < 0 for s in self.obs_noise_std):
             raise ConfigError(f"TaskConfig.obs_noise_std must be >= 0, got {self.obs_noise_std}")
+        if self.obs_yaw_noise_std is not None and self.obs_yaw_noise_std < 0:
+            raise ConfigError(
+                f"TaskConfig.obs_yaw_noise_std must be >= 0, got {self.obs_yaw_noise_std}"
+            )
 
 
 Method = typing.Literal["rc", "lazy-rc", "pp", "rlr"]

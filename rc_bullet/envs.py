@@ -30,7 +30,7 @@ from rc_bullet.types import Pose, RecoveryResult, Transition, slerp
 
 Mode = typing.Literal["rc", "primitives", "rlr"]
 GRIPPER_NAMES = ("open", "close")
-DEFAULT_FAILURES = 20  # records in the default failure set of an env id
+DEFAULT_FAILURES = 10  # records in the default failure set of an env id
 DEFAULT_SEED = 0
 
 

@@ -8,6 +8,7 @@ failure whatever the seeds.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -20,13 +21,13 @@ from scipy import stats
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from rc_bullet.config import TaskConfig, TrainConfig, load_yaml
-from rc_bullet.discovery import FailureDataset
+from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml
+from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.skills import run_plan
-from rc_bullet.tasks import make_task
+from rc_bullet.tasks import TASK_CLASSES, make_task
 
 EVAL_STREAM = 7_000_001
 MODES = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
@@ -114,17 +115,23 @@ def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
     normalizer.training, normalizer.norm_reward = False, False
     pre = None
     if cfg.method == "pp":
-        n_skills = len(make_task(cfg.task).skill_names)
+        n_skills = len(TASK_CLASSES[cfg.task].skill_names)
         pre = Preconditions.load(run / "preconditions", n_skills)
     return Policy(run, cfg, model, normalizer, pre)
 
 
 def task_config_of(policy: Policy) -> TaskConfig:
-    """The task configuration the policy was trained under (that of its failure dataset)."""
+    """The task configuration the policy was trained under: ``RUN/task_config.json``, else
+    that of its failure dataset."""
+    path = policy.run / "task_config.json"
+    if path.exists():
+        return from_dict(TaskConfig, json.loads(path.read_text()), where=str(path))
     try:
         return FailureDataset(policy.cfg.failures).task_config
-    except Exception:  # dataset moved: the defaults are what datasets record by default
-        return TaskConfig()
+    except DatasetError as e:
+        raise FileNotFoundError(
+            f"{path} is missing and the run's dataset is unreadable: {e}"
+        ) from None
 
 
 def evaluate(
@@ -148,7 +155,10 @@ def evaluate(
     for p in policies:
         if p.cfg.task != task_name:
             raise ValueError(f"{p.run} was trained on {p.cfg.task!r}, not {task_name!r}")
-    cfg = task_config_of(policies[0]) if policies else TaskConfig()
+    configs = [task_config_of(p) for p in policies]
+    if any(c != configs[0] for c in configs):
+        raise ValueError("the runs were trained under different task configurations")
+    cfg = configs[0] if configs else TaskConfig()
     task = make_task(task_name, cfg)
     nominal, failed = 0, 0
     recovered = [0] * len(policies)

@@ -292,6 +292,7 @@ class Trainer:
             model, vn = self._new_model()
         self.model, self.vn = model, vn
         _save_config(cfg, out)
+        write_json(out / "task_config.json", to_dict(self.dataset.task_config))
         if self.progress:
             from tqdm.auto import tqdm
 

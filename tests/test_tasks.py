@@ -12,9 +12,11 @@ from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan, run_sk
 from rc_bullet.tasks import make_task
 from rc_bullet.types import Pose
 
-NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0))
+NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
 # unperturbed: no observation noise, and clutter standing clear of the place pose
-UNPERTURBED = TaskConfig(scene=SceneConfig(clutter_y=(0.09, 0.10)), obs_noise_std=(0.0, 0.0, 0.0))
+UNPERTURBED = TaskConfig(
+    scene=SceneConfig(clutter_y=(0.09, 0.10)), obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0
+)
 
 
 @pytest.mark.parametrize("name", TASKS)
@@ -98,8 +100,9 @@ def test_clean_run_raises_no_failure(name):
         assert result.success and result.failure is None
 
 
-def test_task_state_travels_with_snapshots():
-    with make_task("shelf") as task:  # with noise: its generator must be restored too
+@pytest.mark.parametrize("name", ["shelf", "pick-place"])
+def test_task_state_travels_with_snapshots(name):
+    with make_task(name) as task:  # with noise: its generator must be restored too
         task.reset(episode_rng(2, 0))
         run_skill(task, task.plan()[0])
         snap = task.save()
@@ -131,7 +134,10 @@ def test_task_defaults_and_config_override():
     with make_task("pick-place") as pp, make_task("shelf") as sh:
         assert pp.cfg.detector.force_threshold == 50.0
         assert sh.cfg.detector.force_threshold == 30.0
-        assert pp.cfg.obs_noise_std == (0.0, 0.0, 0.0)
+        assert pp.cfg.obs_noise_std == (0.006, 0.006, 0.0)
+        assert pp.cfg.obs_yaw_noise_std == pytest.approx(np.radians(5.0))
+        assert sh.cfg.obs_noise_std == (0.0, 0.01, 0.02) and sh.cfg.obs_yaw_noise_std == 0.0
+        assert "yaw_noise" not in sh.get_state()  # shelf snapshots are as before
     det = dataclasses.replace(TaskConfig().detector, force_threshold=12.0)
     with make_task("shelf", TaskConfig(detector=det)) as t:
         assert t.cfg.detector.force_threshold == 12.0

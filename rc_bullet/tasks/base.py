@@ -52,6 +52,7 @@ class Task:
     skill_names: ClassVar[tuple[str, ...]]
     default_force_threshold: ClassVar[float]
     default_noise_std: ClassVar[tuple[float, float, float]] = (0.0, 0.0, 0.0)
+    default_yaw_noise_std: ClassVar[float] = 0.0
     start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
 
     def __init__(self, cfg: TaskConfig | None = None, max_worlds: int = 1) -> None:
@@ -60,7 +61,11 @@ class Task:
         if det.force_threshold is None:
             det = dataclasses.replace(det, force_threshold=self.default_force_threshold)
         noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
-        self.cfg = dataclasses.replace(cfg, detector=det, obs_noise_std=noise)
+        yaw = cfg.obs_yaw_noise_std
+        yaw = self.default_yaw_noise_std if yaw is None else yaw
+        self.cfg = dataclasses.replace(
+            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw
+        )
         if max_worlds < 1:
             raise ValueError("max_worlds must be >= 1")
         self.max_worlds = max_worlds
@@ -185,6 +190,7 @@ class Task:
         self.current_skill = ""
         self.failure: FailureEvent | None = None
         self._noise_rng = noise_rng
+        self._yaw_noise = 0.0
         self._noise = self._draw_noise()
 
     # -- stepping ------------------------------------------------------------------------------
@@ -213,7 +219,10 @@ class Task:
 
     def _draw_noise(self) -> np.ndarray:
         std = np.asarray(self.cfg.obs_noise_std, dtype=float)
-        return self._noise_rng.normal(0.0, 1.0, 3) * std
+        noise = self._noise_rng.normal(0.0, 1.0, 3) * std
+        if self.cfg.obs_yaw_noise_std:  # drawn only where used: other streams stay as they were
+            self._yaw_noise = float(self._noise_rng.normal()) * self.cfg.obs_yaw_noise_std
+        return noise
 
     # -- what subclasses provide -----------------------------------------------------------------
 
@@ -249,6 +258,13 @@ class Task:
         """True pose of the target object (world frame)."""
         return self.world.base_pose(self.detector.target)
 
+    def observed_target_pose(self) -> Pose:
+        """The target's pose as the robot perceives it: position plus the current noise, yaw
+        turned by the current yaw error (about the world z axis)."""
+        true = self.target_pose()
+        turn = Pose.from_xyz_rpy((0.0, 0.0, 0.0), (0.0, 0.0, self._yaw_noise))
+        return Pose.from_matrix(turn.rotation @ true.rotation, true.position + self._noise)
+
     def observed_target_position(self) -> np.ndarray:
         """The target's position as the robot perceives it (m): truth plus the current noise."""
         return self.target_pose().position + self._noise
@@ -268,6 +284,7 @@ class Task:
             "failure": None if self.failure is None else list(self.failure),
             "noise": self._noise.tolist(),
             "noise_rng": self._noise_rng.bit_generator.state,
+            **({"yaw_noise": self._yaw_noise} if self.cfg.obs_yaw_noise_std else {}),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -279,6 +296,7 @@ class Task:
             None if f is None else FailureEvent(str(f[0]), str(f[1]), int(f[2]), str(f[3]))
         )
         self._noise = np.array(state["noise"], dtype=float)
+        self._yaw_noise = float(state.get("yaw_noise", 0.0))
         rng = np.random.default_rng()
         rng.bit_generator.state = state["noise_rng"]
         self._noise_rng = rng

@@ -1,8 +1,13 @@
 """Pick-place: move a bread-like box from the source bin into the target bin.
 
-The state is fully observed. The nominal skills grasp top-down, fingers across the bread's
-short side, and ignore the bin walls: a start close to a wall puts a finger on the wall's rim,
-which the wrist F/T sensor reports as a collision (the paper's dominant pick-place failure).
+The robot sees the bread's pose with Gaussian errors, as a pose estimator's would be: std
+6 mm in x and y (``obs_noise_std``) and 5 deg in yaw (``obs_yaw_noise_std``), resampled every
+``noise_period`` control steps; everything else is observed exactly. The nominal skills
+grasp top-down, fingers across the bread's short side at the observed pose, and ignore the
+bin walls. A start close to a wall puts a finger on the wall's rim, which the wrist F/T
+sensor reports as a collision (the paper's dominant pick-place failure); a position error
+over 4 mm across the jaws, or a yaw error of a few degrees, lands a finger on the bread (the
+jaws open 6.8 cm around its 6 cm side).
 """
 
 from __future__ import annotations
@@ -105,13 +110,15 @@ class PickPlaceTask(Task):
     layout = "pick-place"
     skill_names = ("GoToGrasp", "Pick", "GoToGoal", "Place")
     default_force_threshold = 50.0
+    default_noise_std = (0.006, 0.006, 0.0)
+    default_yaw_noise_std = math.radians(5.0)
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
         return (
             *ROBOT_FIELDS,
             ("bread_position", 3, "m, world frame"),
-            ("bread_rotation", 6, "first two columns of its rotation matrix"),
+            ("bread_rotation", 6, "first two columns of its observed rotation matrix"),
             ("bread_in_tcp", 3, "m, TCP frame"),
             ("actions", 1, "count"),
         )
@@ -128,7 +135,7 @@ class PickPlaceTask(Task):
     def grasp_pose(self, above: float) -> Pose:
         """TCP pose grasping the bread (``above`` m higher): jaws across its short (y) side,
         the yaw taken modulo pi nearest to the current TCP yaw, so the wrist turns least."""
-        bread = self.target_pose()
+        bread = self.observed_target_pose()
         yaw = math.atan2(bread.rotation[1, 0], bread.rotation[0, 0])
         tcp = self.controller.tcp_pose().rotation
         cur = math.atan2(tcp[1, 0], tcp[0, 0])
@@ -152,7 +159,7 @@ class PickPlaceTask(Task):
         return not any(o == "bread" for _, o, _, _ in self.world.contacts(self.world.robot))
 
     def _observe(self) -> list[np.ndarray]:
-        bread = self.target_pose()
+        bread = self.observed_target_pose()
         tcp = self.controller.tcp_pose()
         return [
             *self.robot_observation(),
