@@ -162,6 +162,7 @@ def evaluate(
     task = make_task(task_name, cfg)
     nominal, failed = 0, 0
     recovered = [0] * len(policies)
+    by_type: list[dict[str, list[int]]] = [{} for _ in policies]  # type -> [failures, recovered]
     try:
         for i in range(episodes):
             rng = eval_rng(seed, i)
@@ -177,13 +178,17 @@ def evaluate(
                     task.restore(snap, scene)
                     begin_recovery(task, np.random.default_rng(noise_seed))
                     mdp = RecoveryMDP(task, p.cfg.env, p.mode)
-                    recovered[j] += run_recovery(mdp, p.act, p.finisher()).success
+                    ok = run_recovery(mdp, p.act, p.finisher()).success
+                    recovered[j] += ok
+                    counts = by_type[j].setdefault(result.failure.type, [0, 0])
+                    counts[0] += 1
+                    counts[1] += ok
             if progress is not None:
                 progress(i + 1, episodes)
     finally:
         task.close()
     per_run = []
-    for p, r in zip(policies, recovered, strict=True):
+    for p, r, types in zip(policies, recovered, by_type, strict=True):
         entry = {
             "run": str(p.run),
             "method": p.cfg.method,
@@ -191,6 +196,7 @@ def evaluate(
             "overall_success": (nominal + r) / episodes,
             "recovery_success": r / failed if failed else 0.0,
             "recovered": r,
+            "by_failure_type": dict(sorted(types.items())),
         }
         per_run.append(entry)
         if save:

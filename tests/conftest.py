@@ -16,11 +16,11 @@ def cluttered_scene() -> SceneSpec:
 
 @pytest.fixture(scope="session")
 def datasets(tmp_path_factory) -> dict:
-    """A tiny failure dataset per task (pick-place fails rarely: one record)."""
+    """A tiny failure dataset per task."""
     from rc_bullet.discovery import discover
 
     root = tmp_path_factory.mktemp("failures")
-    sizes = {"shelf": 6, "cluttered-shelf": 3, "pick-place": 1}
+    sizes = {"shelf": 6, "cluttered-shelf": 3, "pick-place": 3}
     out = {}
     for task, n in sizes.items():
         discover(task, n, 0, root / task, max_runs=200)

@@ -123,3 +123,18 @@ def test_intervals():
     grid = np.array([0.0, 10.0, 20.0])
     assert steps_to_reach(grid, np.array([0.0, 0.5, 1.0]), 0.75) == pytest.approx(15.0)
     assert steps_to_reach(grid, np.array([0.0, 0.5, 0.6]), 0.75) is None
+
+
+def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
+    cfg = tmp_path / "t.yaml"
+    cfg.write_text("eval_every: 10000\nppo: {n_envs: 2, n_steps: 4, batch_size: 8, n_epochs: 1}\n")
+    data = str(datasets["shelf"])
+    args = ["train", "--task", "shelf", "--method", "rc", "--failures", data, "--timesteps",
+            "200", "--seed", "0", "--config", str(cfg), "--json", "--quiet"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "run")]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["complete"] and out["sim_steps"] >= 200 and out["method"] == "rc"
+    cfg.write_text("eval_evry: 10\n")
+    assert main([*args, "--out", str(tmp_path / "run2")]) == 2
+    assert "eval_evry" in capsys.readouterr().err
+    assert not (tmp_path / "run2").exists()
