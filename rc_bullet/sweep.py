@@ -2,6 +2,7 @@
 
 Layout of a sweep directory (``rc-bullet report`` reads it)::
 
+    RUNS_DIR/sweeps.jsonl                 one line per invocation: the matrix it was asked for
     RUNS_DIR/failures/<task>/             the failure dataset of each task (discovered once)
     RUNS_DIR/<task>/<method>/seed<S>/     one run (see rc_bullet.train), with eval.json
 
@@ -132,21 +133,22 @@ def sweep(
     say = progress or (lambda _msg: None)
     disc = [(t, failures, discovery_seed, str(failures_dir(root, t))) for t in tasks]
     jobs = plan_jobs(root, tasks, methods, seeds, timesteps, episodes, eval_seed, base)
-    (root / "sweep.json").write_text(
-        json.dumps(
-            {
-                "tasks": list(tasks),
-                "methods": list(methods),
-                "seeds": list(seeds),
-                "timesteps": timesteps,
-                "episodes": episodes,
-                "eval_seed": eval_seed,
-                "failures": failures,
-                "discovery_seed": discovery_seed,
-            },
-            indent=1,
+    with open(root / "sweeps.jsonl", "a") as fh:  # one line per invocation: the matrix asked
+        fh.write(
+            json.dumps(
+                {
+                    "tasks": list(tasks),
+                    "methods": list(methods),
+                    "seeds": list(seeds),
+                    "timesteps": timesteps,
+                    "episodes": episodes,
+                    "eval_seed": eval_seed,
+                    "failures": failures,
+                    "discovery_seed": discovery_seed,
+                }
+            )
+            + "\n"
         )
-    )
     if ray_address:
         return _sweep_ray(ray_address, disc, jobs, say)
     n = workers or os.cpu_count() or 1
