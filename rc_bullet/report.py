@@ -154,8 +154,15 @@ def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | N
         "rc_budget": float(g_rc[-1]),
         "lazy_steps": lz_steps,
         "lazy_final_test_success": float(v_lz.mean(0)[-1]),
-        "saving_vs_budget": None if lz_steps is None else 1.0 - lz_steps / float(g_rc[-1]),
+        # both curves judged by the same rule: the first crossing of RC's final level
+        "saving": None if lz_steps is None or not rc_steps else 1.0 - lz_steps / rc_steps,
     }
+
+
+def _relative(saving: float | None) -> str:
+    if saving is None:
+        return ""
+    return f" ({100 * saving:.0f} % fewer)" if saving >= 0 else f" ({-100 * saving:.0f} % more)"
 
 
 def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
@@ -171,7 +178,8 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                 cells.append("-")
                 continue
             pct = f"{100 * r['mean']:.1f} [{100 * r['lo']:.1f}, {100 * r['hi']:.1f}]"
-            cells.append(f"{pct} (n={r['seeds']})")
+            n = f"{r['episodes']} ep." if e == "Nom" else f"n={r['seeds']}"
+            cells.append(f"{pct} ({n})")
         out.write(f"| {task} | " + " | ".join(cells) + " |\n")
     out.write(
         "\nOverall success (%) on fresh random episodes: the nominal plan, then the recovery "
@@ -185,12 +193,14 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
             continue
         out.write(f"\n### Lazy RC on {task}\n\n")
         lz = "not reached" if s["lazy_steps"] is None else f"{s['lazy_steps']:.0f}"
-        fewer = s["saving_vs_budget"]
+        fewer = s["saving"]
+        rc_at = "-" if s["rc_steps"] is None else f"{s['rc_steps']:.0f}"
         out.write(
-            f"RC's final mean test-split recovery success {100 * s['rc_final_test_success']:.1f} "
-            f"% (budget {s['rc_budget']:.0f} control steps). Lazy RC reaches it at {lz} control "
-            f"steps{'' if fewer is None else f' ({100 * fewer:.0f} % fewer)'}; its own final "
-            f"{100 * s['lazy_final_test_success']:.1f} %.\n\n"
+            f"RC's final mean test-split recovery success is {100 * s['rc_final_test_success']:.1f}"
+            f" % (budget {s['rc_budget']:.0f} control steps); RC's mean curve first reaches it at "
+            f"{rc_at} control steps, Lazy RC's at {lz}{_relative(fewer)}. Lazy RC's own final: "
+            f"{100 * s['lazy_final_test_success']:.1f} %. The curves are measured on the "
+            "dataset's test failures only, so one failure is several points.\n\n"
         )
         stats = [r["result"].get("lazy") for r in methods["lazy-rc"] if r["result"].get("lazy")]
         if stats:
@@ -200,17 +210,23 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
             out.write("|---|---|---|---|---|---|\n")
             for k in range(len(stats[0])):
                 col = [s[k] for s in stats]
+                judged = [c for c in col if c["threshold"] is not None]
+
+                def mean_of(key: str, judged: list = judged) -> str:
+                    return f"{np.mean([c[key] for c in judged]):.3f}" if judged else "-"
+
                 out.write(
-                    f"| {k} | {np.mean([c['precision'] for c in col]):.3f} | "
-                    f"{np.mean([c['recall'] for c in col]):.3f} | "
+                    f"| {k} | {mean_of('precision')} | {mean_of('recall')} | "
                     f"{np.mean([c['hit_rate'] for c in col]):.3f} | "
                     f"{np.mean([c['steps_saved'] for c in col]):.0f} | "
                     f"{sum(bool(c['active']) for c in col)}/{len(col)} |\n"
                 )
             out.write(
-                "\nPer option, mean over seeds at the end of training: precision and recall on "
-                "the confirmation split, lazy-hit rate = lazy rewards / times chosen, steps saved "
-                "= control steps not simulated.\n"
+                "\nPer option at the end of training: precision and recall on the confirmation "
+                "split (mean over the seeds whose calibration split gave a threshold; '-' if "
+                "none did), lazy-hit rate = lazy rewards / times chosen and steps saved = control "
+                "steps not simulated (means over all seeds), seeds whose classifier was in use "
+                "at the end.\n"
             )
     return out.getvalue()
 
