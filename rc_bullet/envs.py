@@ -272,7 +272,8 @@ class RecoveryEnv(gym.Env):
         self._obs: np.ndarray | None = None
 
     def _observe(self) -> np.ndarray:
-        self._obs = self.task.observation().astype(np.float32)
+        self._obs64 = self.task.observation()  # float64, for reward models
+        self._obs = self._obs64.astype(np.float32)
         return self._obs
 
     def reset(
@@ -301,20 +302,21 @@ class RecoveryEnv(gym.Env):
             option = a - self.mdp.first_option
             if self.oracle.lazy_success(option, start_obs, self.np_random):
                 self.task.actions += 1
-                return self._finish(Transition(1.0, True, False, "lazy", True, 0, None), a)
+                t = Transition(1.0, True, False, "lazy", True, 0, None)
+                return self._finish(t, a, self._observe())
             t = self.mdp.step(a)
             self.oracle.record(option, start_obs, t.success, t.sim_steps)
-            return self._finish(t, a)
+            return self._finish(t, a, self._observe())
         t = self.mdp.step(a)
+        obs = self._observe()
         if self.reward_model is not None and not t.terminated:
-            bonus = float(np.clip(np.max(self.reward_model.predict(self.task.observation())), 0, 1))
+            bonus = float(np.clip(np.max(self.reward_model.predict(self._obs64)), 0, 1))
             t = t._replace(reward=bonus)
-        return self._finish(t, a)
+        return self._finish(t, a, obs)
 
     def _finish(
-        self, t: Transition, a: int
+        self, t: Transition, a: int, obs: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs = self._observe()
         info: dict[str, Any] = {"sim_steps": t.sim_steps, "kind": t.kind, "action": a}
         if t.terminated or t.truncated:
             info["is_success"] = bool(t.success)

@@ -37,7 +37,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 from rc_bullet.config import TrainConfig, load_yaml, to_dict
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
-from rc_bullet.evaluate import MODES, score_records
+from rc_bullet.evaluate import MODES, Policy, score_records
 from rc_bullet.files import atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
 
@@ -223,16 +223,10 @@ class Trainer:
 
     # -- what the callback calls ---------------------------------------------------------------
 
-    def act(self, obs: np.ndarray) -> int:
-        x = self.vn.normalize_obs(np.asarray(obs, dtype=np.float32)[None])
-        action, _ = self.model.predict(x, deterministic=True)
-        return int(np.asarray(action).reshape(-1)[0])
-
     def score(self) -> None:
         """One learning-curve point: deterministic recovery success on the test split."""
-        pre = self.preconditions
-        finish = None if pre is None else (lambda obs: int(np.argmax(pre.predict(obs))))
-        rate, steps = score_records(self.eval_env, self.act, finish)
+        policy = Policy(self.out, self.cfg, self.model, self.vn, self.preconditions)
+        rate, steps = score_records(self.eval_env, policy.act, policy.finisher())
         self.curve.append({"sim_steps": self.sim_steps, "test_success": rate, "eval_steps": steps})
         write_json(self.out / "curve.json", self.curve)
         self.next_eval = (self.sim_steps // self.cfg.eval_every + 1) * self.cfg.eval_every
