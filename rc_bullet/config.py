@@ -156,9 +156,16 @@ class SimConfig:
     table_friction: float = 0.8
     object_friction: float = 0.8
     finger_friction: float = 1.2
+    # torsional friction of the finger pads (m): Bullet's point contacts carry no torque about
+    # the contact normal, so without it a held object pivots about the jaw axis under its own
+    # weight (the in-hand slip and the drops of objects held off their centre of mass); 0.01
+    # is a pad patch of about 1.5 cm radius
+    finger_spinning_friction: float = 0.01
 
     def __post_init__(self) -> None:
         _positive(self, "time_step", "control_hz", "solver_iterations", "finger_friction")
+        if self.finger_spinning_friction < 0:
+            raise ConfigError("SimConfig.finger_spinning_friction must be >= 0")
         if self.time_step > 1.0 / 240.0 + 1e-12:
             raise ConfigError(f"SimConfig.time_step must be <= 1/240 s, got {self.time_step}")
         ratio = 1.0 / (self.control_hz * self.time_step)
@@ -258,7 +265,8 @@ class SceneConfig:
     shelf_width: float = 0.30
     shelf_depth: float = 0.20
     shelf_wall: float = 0.01
-    shelf_elevation: float = 0.0
+    # the shelf stands on a pedestal (the authors': 5-10 cm), so its floor has a front edge
+    shelf_elevation: Range = (0.05, 0.10)
     shelf_xy: tuple[float, float] = (0.90, 0.20)
     shelf_jitter: tuple[float, float] = (0.03, 0.03)
     # the object to be shelved, on the table
@@ -271,27 +279,30 @@ class SceneConfig:
     can_height: Range = (0.11, 0.13)
     bottle_radius: Range = (0.030, 0.036)
     bottle_height: Range = (0.16, 0.19)
-    # clutter boxes standing on the shelf floor (cluttered-shelf)
+    # clutter boxes standing on the shelf floor (cluttered-shelf): anywhere across the width
+    # (centre y, shelf frame), as the authors' scenes, which do not avoid the box's path
     clutter_count: int = 2
     clutter_thickness: float = 0.04
     clutter_width: Range = (0.10, 0.12)
     clutter_height: Range = (0.12, 0.14)
     clutter_density: Range = (150.0, 250.0)
-    clutter_y: Range = (0.045, 0.07)
-    clutter_x: Range = (-0.01, 0.03)
+    clutter_y: Range = (-0.13, 0.13)
+    clutter_x: Range = (-0.02, 0.03)
     # pick-place: two robosuite-sized bins and a bread-like box
     bin_outer: tuple[float, float] = (0.39, 0.49)
     bin_wall: float = 0.01
-    bin_wall_height: float = 0.08
+    bin_wall_height: float = 0.12
     source_bin_xy: tuple[float, float] = (0.55, -0.26)
     target_bin_xy: tuple[float, float] = (0.55, 0.26)
-    bread_size: tuple[float, float, float] = (0.08, 0.06, 0.06)
+    # a square footprint: the jaws (6.8 cm open) close across either pair of sides
+    bread_size: tuple[float, float, float] = (0.06, 0.06, 0.06)
     bread_density: Range = (120.0, 180.0)
     # least clearance (m) between the bread's footprint and the source bin's inner walls
     bread_margin: float = 0.005
 
     RANGES: typing.ClassVar[tuple[str, ...]] = (
         "shelf_height",
+        "shelf_elevation",
         "box_density",
         "can_radius",
         "can_height",
@@ -361,12 +372,12 @@ class SkillConfig:
     command. ``budget`` (control steps) terminates a skill that has not finished.
     """
 
-    speed: float = 0.15
-    turn_rate: float = 1.0
-    settle_steps: int = 15
+    speed: float = 0.4
+    turn_rate: float = 1.5
+    settle_steps: int = 8
     position_tolerance: float = 0.005
     rotation_tolerance: float = math.radians(3.0)
-    gripper_steps: int = 12
+    gripper_steps: int = 8
     budget: int = 200
 
     def __post_init__(self) -> None:

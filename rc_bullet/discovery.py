@@ -40,7 +40,7 @@ from rc_bullet.sim import (
 )
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
-from rc_bullet.tasks import Task, make_task
+from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
 
 DATASET_FORMAT = 1
 RECORD_EVERY = 5  # control steps between recorded trajectory states
@@ -157,6 +157,7 @@ def _discover_into(
                     "skill": f.skill,
                     "control_step": f.control_step,
                     "detail": f.detail,
+                    "contacts": list(f.contacts),
                     "observation": task.observation().tolist(),
                     "obs_fields": [list(x) for x in task.obs_fields],
                     "skills_done": [o.skill for o in result.outcomes[:-1]],
@@ -200,6 +201,7 @@ def _discover_into(
     manifest = {
         "format_version": DATASET_FORMAT,
         "task": task_name,
+        "task_version": TASK_CLASSES[task_name].version,
         "seed": seed,
         "runs": runs,
         "failures": len(records),
@@ -232,6 +234,10 @@ class FailureDataset:
         )
         self.manifest = manifest
         self.task_name: str = manifest["task"]
+        try:  # datasets from before task versions were recorded are version 0
+            check_task_version(self.task_name, manifest.get("task_version", 0), str(self.path))
+        except TaskVersionError as e:
+            raise DatasetError(str(e)) from None
         self.task_config = from_dict(TaskConfig, manifest["task_config"])
         self.records = [
             FailureRecord(r["id"], r["type"], r["skill"], self.path / "failures" / r["id"])

@@ -25,7 +25,7 @@ from rc_bullet.config import EnvConfig, TaskConfig, to_dict
 from rc_bullet.discovery import DATASET_FORMAT, FailureDataset, FailureRecord, discover
 from rc_bullet.registration import ENV_IDS
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan
-from rc_bullet.tasks import Task, make_task
+from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 from rc_bullet.types import Pose, RecoveryResult, Transition, slerp
 
 Mode = typing.Literal["rc", "primitives", "rlr"]
@@ -227,6 +227,13 @@ class RecoveryEnv(gym.Env):
     own few scenes built instead of rebuilding one at almost every reset.
 
     ## Version History
+    - v1: the paper's recovery problem. Shelf tasks: noise std (1, 0, 2) cm along (approach,
+      lateral, vertical); only Pick reads the estimate, Move goes to a pre-place pose from the
+      shelf's pose, Place is relative to the hand; the shelf stands on a 5-10 cm pedestal and
+      the box is carried 5 mm over its floor; clutter anywhere across the width. Pick-place:
+      fully observable, a square bread grasped across the sides nearest the hand's yaw, 12 cm
+      bin walls. Every skill keeps the hand's orientation; plans about 2x shorter; finger pads
+      with torsional friction. Failure records name the bodies touched.
     - v0: first version.
     """
 
@@ -356,7 +363,8 @@ def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
     cfg_json = json.dumps(to_dict(probe.cfg), sort_keys=True)
     probe.close()
     key = hashlib.sha256(cfg_json.encode()).hexdigest()[:12]
-    name = f"{task}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
+    version = TASK_CLASSES[task].version
+    name = f"{task}-v{version}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
     path = cache_dir() / "failures" / name
     if not (path / "manifest.json").exists():
         try:

@@ -27,7 +27,7 @@ from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.skills import run_plan
-from rc_bullet.tasks import TASK_CLASSES, make_task
+from rc_bullet.tasks import TASK_CLASSES, check_task_version, make_task
 
 EVAL_STREAM = 7_000_001
 MODES = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
@@ -100,10 +100,24 @@ class Policy:
         return lambda obs: int(np.argmax(pre.predict(obs)))
 
 
+TASK_FILE = "task.json"  # {"task", "version"}: the task code a run was trained against
+
+
+def check_run_version(run: str | Path) -> None:
+    """Refuse a run trained against another version of its task's code (runs from before
+    versions were recorded have no ``task.json``: version 0)."""
+    run = Path(run)
+    cfg = load_yaml(TrainConfig, run / "config.yaml")
+    path = run / TASK_FILE
+    version = json.loads(path.read_text())["version"] if path.exists() else 0
+    check_task_version(cfg.task, int(version), str(run))
+
+
 def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
     """Load ``RUN/model.zip`` (or a checkpoint's), its VecNormalize statistics and, for PP,
     its precondition models."""
     run = Path(run)
+    check_run_version(run)
     cfg = load_yaml(TrainConfig, run / "config.yaml")
     model_path = run / model_file
     if not model_path.exists():

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+# the suffix is the task's version (``Task.version``): it changes with the task's dynamics,
+# reward or spaces
 ENV_IDS: dict[str, str] = {
-    "pick-place": "rc_bullet/PickPlaceRecovery-v0",
-    "shelf": "rc_bullet/ShelfRecovery-v0",
-    "cluttered-shelf": "rc_bullet/ClutteredShelfRecovery-v0",
+    "pick-place": "rc_bullet/PickPlaceRecovery-v1",
+    "shelf": "rc_bullet/ShelfRecovery-v1",
+    "cluttered-shelf": "rc_bullet/ClutteredShelfRecovery-v1",
 }
 
 

@@ -38,14 +38,23 @@ def run_nominal(
     progress: Callable[[int, PlanResult], None] | None = None,
 ) -> dict:
     """Run the full nominal plan on ``episodes`` fresh episodes; returns the summary
-    ``{"task", "episodes", "success_rate", "failures": {type: count}, "seed"}``."""
+    ``{"task", "episodes", "success_rate", "mean_steps", "failures": {type: count},
+    "failure_contacts": {body: failures}, "seed"}``: ``mean_steps`` is the mean number of
+    control steps of the successful episodes (``None`` without one), ``failure_contacts``
+    counts the failures in which the robot touched each scene body when the detector fired."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     counts: Counter[str] = Counter()
+    contacts: Counter[str] = Counter()
+    success_steps: list[int] = []
     for i in range(episodes):
         task.reset(episode_rng(seed, i))
         result = run_plan(task)
         counts[outcome_label(result)] += 1
+        if result.success:
+            success_steps.append(result.steps)
+        if result.failure is not None:
+            contacts.update(result.failure.contacts)
         if progress is not None:
             progress(i, result)
     successes = counts.pop("success", 0)
@@ -53,7 +62,9 @@ def run_nominal(
         "task": task.name,
         "episodes": episodes,
         "success_rate": successes / episodes,
+        "mean_steps": float(np.mean(success_steps)) if success_steps else None,
         "failures": dict(sorted(counts.items())),
+        "failure_contacts": dict(sorted(contacts.items())),
         "seed": seed,
     }
 

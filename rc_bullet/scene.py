@@ -471,7 +471,7 @@ def _sample_shelf(rng: np.random.Generator, cfg: SceneConfig, clutter: bool):
         position=_jitter(rng, cfg.shelf_xy, cfg.shelf_jitter),
         interior=(cfg.shelf_depth, cfg.shelf_width, _u(rng, cfg.shelf_height)),
         wall=cfg.shelf_wall,
-        elevation=cfg.shelf_elevation,
+        elevation=round(_u(rng, cfg.shelf_elevation), 5),
     )
     bx, by = _jitter(rng, cfg.box_xy, cfg.box_jitter)
     target: SceneObject
@@ -487,13 +487,19 @@ def _sample_shelf(rng: np.random.Generator, cfg: SceneConfig, clutter: bool):
     objects: list[SceneObject] = [target]
     if clutter:
         floor_z = shelf.elevation + shelf.wall
-        sides = [1.0, -1.0]
-        for k in range(cfg.clutter_count):
+        c, s = math.cos(shelf.yaw), math.sin(shelf.yaw)
+        gap = cfg.clutter_thickness + 0.01
+        for _ in range(1000):  # uniform across the width, the boxes clear of each other
+            across = [_u(rng, cfg.clutter_y) for _ in range(cfg.clutter_count)]
+            if all(abs(a - b) >= gap for i, a in enumerate(across) for b in across[:i]):
+                break
+        else:
+            raise SceneError(f"no room for {cfg.clutter_count} clutter boxes in {cfg.clutter_y}")
+        for k, ly in enumerate(across):
             w, h = _u(rng, cfg.clutter_width), _u(rng, cfg.clutter_height)
-            local_xy = (_u(rng, cfg.clutter_x), sides[k % 2] * _u(rng, cfg.clutter_y))
-            c, s = math.cos(shelf.yaw), math.sin(shelf.yaw)
-            x = shelf.position[0] + c * local_xy[0] - s * local_xy[1]
-            y = shelf.position[1] + s * local_xy[0] + c * local_xy[1]
+            lx = _u(rng, cfg.clutter_x)
+            x = shelf.position[0] + c * lx - s * ly
+            y = shelf.position[1] + s * lx + c * ly
             objects.append(
                 BoxObject(
                     f"clutter{k}",

@@ -189,7 +189,10 @@ class World:
         c.enableJointForceTorqueSensor(rid, self.joint(robot_name, desc.ft_joint), True)
         for link in desc.gripper_links:
             c.changeDynamics(
-                rid, self.link(robot_name, link), lateralFriction=self.cfg.finger_friction
+                rid,
+                self.link(robot_name, link),
+                lateralFriction=self.cfg.finger_friction,
+                spinningFriction=self.cfg.finger_spinning_friction,
             )
         for j, q in zip(arm, desc.home, strict=True):
             c.resetJointState(rid, j, q)

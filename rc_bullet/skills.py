@@ -10,7 +10,7 @@ of a plan can be started from any state: that suffix is an RC *nominal option*.
 Phases:
 
 - :class:`Move`: interpolate the TCP goal to a pose at the configured speed, then settle.
-- :class:`Grip`: command a finger opening and wait for the fingers.
+- :class:`Grip`: command a finger opening and wait for the fingers (at most ``gripper_steps``).
 - :class:`Wait`: hold the current goal.
 """
 
@@ -63,6 +63,9 @@ class Skill(Protocol):
     def achieved(self, task: Task) -> bool: ...
 
 
+GRIP_TOLERANCE = 0.001  # m per finger: a Grip phase whose fingers are this close is done
+
+
 class _Stop(Exception):
     def __init__(self, status: str) -> None:
         self.status = status
@@ -110,6 +113,8 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
             elif isinstance(phase, Grip):
                 ctl.set_gripper(phase.opening)
                 for _ in range(cfg.gripper_steps):
+                    if abs(ctl.gripper_opening() - phase.opening) <= GRIP_TOLERANCE:
+                        break  # already there (e.g. opening an open gripper)
                     tick()
             else:
                 for _ in range(phase.steps):

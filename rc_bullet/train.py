@@ -37,9 +37,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 from rc_bullet.config import TrainConfig, load_yaml, to_dict
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
-from rc_bullet.evaluate import MODES, Policy, score_records
+from rc_bullet.evaluate import MODES, TASK_FILE, Policy, check_run_version, score_records
 from rc_bullet.files import atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
+from rc_bullet.tasks import TASK_CLASSES
 
 RESULT = "result.json"
 
@@ -268,6 +269,7 @@ class Trainer:
         self.resumes = 0
         ckpt = out / "checkpoint"
         if resume and ckpt.exists():
+            check_run_version(out)
             state = json.loads((ckpt / "state.json").read_text())
             self.resumes = int(state["resumes"]) + 1
             self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
@@ -287,6 +289,7 @@ class Trainer:
         self.model, self.vn = model, vn
         _save_config(cfg, out)
         write_json(out / "task_config.json", to_dict(self.dataset.task_config))
+        write_json(out / TASK_FILE, {"task": cfg.task, "version": TASK_CLASSES[cfg.task].version})
         if self.progress:
             from tqdm.auto import tqdm
 

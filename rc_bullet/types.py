@@ -198,13 +198,15 @@ class FailureEvent(NamedTuple):
 
     ``type`` is one of :data:`rc_bullet.detect.FAILURE_TYPES`; ``skill`` names the skill that
     was running ("" outside a skill, e.g. during a recovery primitive); ``control_step`` counts
-    control steps since the episode began; ``detail`` is a human-readable measurement.
+    control steps since the episode began; ``detail`` is a human-readable measurement;
+    ``contacts`` names the scene bodies the robot touched when it fired (sorted).
     """
 
     type: str
     skill: str
     control_step: int
     detail: str
+    contacts: tuple[str, ...] = ()
 
 
 class SkillOutcome(NamedTuple):

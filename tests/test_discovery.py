@@ -103,3 +103,16 @@ def test_cli_nominal_and_discover_print_one_json_object(tmp_path, capsys):
     assert cli.main([*args, "--json", "--quiet"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got == {"task": "shelf", "failures": 1, "runs": got["runs"], "out": str(d)}
+
+
+def test_a_dataset_of_another_task_version_is_refused(dataset, tmp_path):
+    import shutil
+
+    out, _ = dataset
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["task_version"]  # as written before task versions were recorded
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match="'shelf' task version 0, but this rc_bullet has"):
+        FailureDataset(old)

@@ -132,13 +132,13 @@ def test_lazy_oracle_skips_the_rollout(datasets):
 def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("RC_BULLET_CACHE", str(tmp_path))
     monkeypatch.setattr(envs, "DEFAULT_FAILURES", 2)
-    env = gym.make("rc_bullet/ShelfRecovery-v0")
+    env = gym.make("rc_bullet/ShelfRecovery-v1")
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
     path = envs.default_failures("shelf")
     stamp = (path / "manifest.json").stat().st_mtime_ns
     env.close()
-    env = gym.make("rc_bullet/ShelfRecovery-v0")
+    env = gym.make("rc_bullet/ShelfRecovery-v1")
     assert (path / "manifest.json").stat().st_mtime_ns == stamp
     assert len(env.unwrapped.dataset) == 2
     env.close()
@@ -147,3 +147,10 @@ def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch):
 def test_wrong_dataset_task_is_refused(datasets):
     with pytest.raises(ValueError, match="not 'pick-place'"):
         RecoveryEnv("pick-place", datasets["shelf"])
+
+
+def test_env_ids_carry_the_task_version():
+    from rc_bullet.tasks import TASK_CLASSES
+
+    for task, env_id in ENV_IDS.items():
+        assert env_id.endswith(f"-v{TASK_CLASSES[task].version}")

@@ -13,9 +13,9 @@ from rc_bullet.tasks import make_task
 from rc_bullet.types import Pose
 
 NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
-# unperturbed: no observation noise, and clutter standing clear of the place pose
+# unperturbed: no observation noise, and clutter standing clear of the box's path
 UNPERTURBED = TaskConfig(
-    scene=SceneConfig(clutter_y=(0.09, 0.10)), obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0
+    scene=SceneConfig(clutter_y=(0.075, 0.13)), obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0
 )
 
 
@@ -126,17 +126,18 @@ def test_noise_is_resampled_once_a_second():
             seen.append(task.observed_target_position() - task.target_pose().position)
         changed = [k + 1 for k in range(59) if not np.allclose(seen[k], seen[k + 1], atol=1e-9)]
         assert changed == [19, 39, 59]  # new samples after steps 20, 40 and 60
-        assert np.all(np.array(seen)[:, 0] == 0.0)  # no noise along x
-        assert task.cfg.obs_noise_std == (0.0, 0.01, 0.02)
+        assert np.all(np.array(seen)[:, 1] == 0.0)  # none across the jaws (y)
+        assert np.all(np.array(seen)[:, [0, 2]] != 0.0)  # along the approach and vertical
+        assert task.cfg.obs_noise_std == (0.01, 0.0, 0.02)
 
 
 def test_task_defaults_and_config_override():
     with make_task("pick-place") as pp, make_task("shelf") as sh:
         assert pp.cfg.detector.force_threshold == 50.0
         assert sh.cfg.detector.force_threshold == 30.0
-        assert pp.cfg.obs_noise_std == (0.006, 0.006, 0.0)
-        assert pp.cfg.obs_yaw_noise_std == pytest.approx(np.radians(5.0))
-        assert sh.cfg.obs_noise_std == (0.0, 0.01, 0.02) and sh.cfg.obs_yaw_noise_std == 0.0
+        # pick-place is fully observable (the paper's y = {}); the error is opt-in
+        assert pp.cfg.obs_noise_std == (0.0, 0.0, 0.0) and pp.cfg.obs_yaw_noise_std == 0.0
+        assert sh.cfg.obs_noise_std == (0.01, 0.0, 0.02) and sh.cfg.obs_yaw_noise_std == 0.0
         assert "yaw_noise" not in sh.get_state()  # shelf snapshots are as before
     det = dataclasses.replace(TaskConfig().detector, force_threshold=12.0)
     with make_task("shelf", TaskConfig(detector=det)) as t:
@@ -166,3 +167,62 @@ def test_pose_list_round_trip_is_exact():
         p = Pose(rng.normal(size=3), q / np.linalg.norm(q))
         back = Pose.from_list(p.to_list())
         assert back == p and Pose.from_list(back.to_list()) == back
+
+
+def test_only_pick_reads_the_shelf_estimate():
+    # Move and Place plan from the shelf's pose and the hand pose, never from the noisy box
+    with make_task("shelf") as task:
+        task.reset(episode_rng(0, 0))
+        run_skill(task, task.plan()[0])
+        move, place = task.plan()[1:]
+        before = (move.phases(task), place.phases(task))
+        task._noise = task._noise + np.array([0.03, 0.0, -0.04])  # a very different estimate
+        assert (move.phases(task), place.phases(task)) == before
+        pick_before = task.plan()[0].phases(task)
+        task._noise = task._noise + np.array([0.0, 0.0, 0.02])
+        assert task.plan()[0].phases(task) != pick_before
+
+
+def test_place_is_relative_to_the_hand_and_keeps_its_orientation():
+    with make_task("shelf", NOISE_FREE) as task:
+        task.reset(episode_rng(0, 0))
+        ctl = task.controller
+        place = task.plan()[2]
+        a = [p.pose for p in place.phases(task) if hasattr(p, "pose")]
+        turned = primitive_target(ctl.goal, PRIMITIVE_NAMES.index("+roll"), 0.02, 0.3)
+        ctl.set_goal(Pose(turned.position + np.array([0.0, 0.0, 0.02]), turned.quat))
+        b = [p.pose for p in place.phases(task) if hasattr(p, "pose")]
+        for pa, pb in zip(a, b, strict=True):
+            np.testing.assert_allclose(pb.position - pa.position, [0.0, 0.0, 0.02], atol=1e-12)
+            assert pb.quat.tolist() == turned.quat.tolist()  # the hand's orientation kept
+
+
+def test_pick_place_grasp_follows_the_hand_yaw():
+    # the jaws close across the pair of sides nearest the hand's yaw: a quarter turn of the
+    # hand before GoToGrasp makes it grasp across the other pair
+    with make_task("pick-place") as task:
+        task.reset(episode_rng(0, 0))
+        ctl = task.controller
+
+        def yaw(p: Pose) -> float:
+            return float(np.arctan2(p.rotation[1, 0], p.rotation[0, 0]))
+
+        first = task.grasp_pose(0.0)
+        assert abs((yaw(first) - yaw(ctl.goal) + np.pi) % (2 * np.pi) - np.pi) <= np.pi / 4 + 1e-9
+        ctl.set_goal(primitive_target(ctl.goal, PRIMITIVE_NAMES.index("+yaw"), 0.02, np.pi / 2))
+        second = task.grasp_pose(0.0)
+        turn = (yaw(second) - yaw(first)) % np.pi
+        assert turn == pytest.approx(np.pi / 2, abs=1e-9)
+        np.testing.assert_allclose(second.position, first.position)
+
+
+def test_failures_name_the_bodies_touched():
+    from rc_bullet.rollout import run_nominal
+
+    with make_task("pick-place") as task:
+        summary = run_nominal(task, 11, 0)
+    assert summary["mean_steps"] is not None and summary["mean_steps"] > 0
+    n_failed = sum(summary["failures"].values())
+    assert n_failed > 0  # episode 10 of seed 0 puts a finger on the source bin wall
+    assert summary["failure_contacts"].get("source_bin", 0) >= 1
+    assert all(v <= n_failed for v in summary["failure_contacts"].values())

@@ -63,6 +63,17 @@ def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
     assert json.loads((run / "checkpoint" / "state.json").read_text())["resumes"] == 1
 
 
+def test_a_run_of_another_task_version_is_refused(datasets, tmp_path):
+    run = tmp_path / "v"
+    train(tiny(datasets, "rc"), run, progress=False)
+    assert json.loads((run / "task.json").read_text())["task"] == "shelf"
+    (run / "task.json").unlink()  # as written before task versions were recorded
+    with pytest.raises(ValueError, match="task version 0"):
+        load_policy(run)
+    with pytest.raises(ValueError, match="task version 0"):
+        train(tiny(datasets, "rc", timesteps=600), run, resume=True, progress=False)
+
+
 def test_train_config_yaml_rejects_unknown_keys(tmp_path):
     f = tmp_path / "c.yaml"
     f.write_text("ppo:\n  n_steps: 12\n  n_stepz: 3\n")

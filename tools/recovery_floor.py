@@ -1,11 +1,13 @@
-"""How much of the recovery a trivial policy gets: the floor under Table I's recovery numbers.
+"""Scripted recoveries on the evaluation episodes: the levers a learned recovery can pull.
 
-Runs the nominal plan on the evaluation episodes that ``rc-bullet evaluate`` uses (same task,
-episodes and seed), and from every detected failure tries fixed scripted recoveries: each
-nominal option alone, and the RLR action set's "open the gripper, then retreat". Prints one
-JSON object: per policy the failures recovered, by failure type.
+Runs the nominal plan on the episodes that ``rc-bullet evaluate`` uses (same task, episodes and
+seed), and from every detected failure tries fixed scripted recoveries: each nominal option
+alone, and short primitive sequences followed by an option (the paper's learned recoveries:
+on the shelf "up, then Place" and Place started from deeper inside the shelf; in pick-place a
+quarter turn about the vertical before reaching in). Prints one JSON object (per policy the
+failures recovered, by failure type), or with ``--markdown`` a table.
 
-    python tools/recovery_floor.py --task shelf --episodes 200 --seed 1
+    python tools/recovery_floor.py --task shelf --episodes 200 --seed 1 --markdown
 """
 
 from __future__ import annotations
@@ -20,48 +22,64 @@ import numpy as np
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, begin_recovery, run_recovery
 from rc_bullet.evaluate import eval_rng
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
-from rc_bullet.tasks import make_task
+from rc_bullet.tasks import TASK_CLASSES, make_task
 
 OPEN = len(PRIMITIVE_NAMES) + GRIPPER_NAMES.index("open")
 
+# primitive sequences (names, END-EFFECTOR frame), each then handed to an option. Shelf side
+# grasp: TCP +x is world up, TCP +z is into the shelf. Pick-place: TCP z points down, so yaw
+# is a turn about the vertical.
+SEQUENCES: dict[str, list[tuple[tuple[str, ...], str]]] = {
+    "shelf": [
+        (("+x",), "Place"),
+        (("+x", "+x"), "Place"),
+        (("+z",), "Place"),
+        (("+z", "+z"), "Place"),
+        (("+x", "+z"), "Place"),
+        (("+x",), "Pick"),
+    ],
+    "pick-place": [
+        (("+yaw",), "GoToGrasp"),
+        (("-yaw",), "GoToGrasp"),
+        (("-z",), "GoToGrasp"),
+        (("-z", "+yaw"), "Pick"),
+    ],
+}
+SEQUENCES["cluttered-shelf"] = SEQUENCES["shelf"]
 
-def scripted(task_name: str) -> dict[str, tuple[str, Callable[[], Callable[[np.ndarray], int]]]]:
+Policy = tuple[str, Callable[[], Callable[[np.ndarray], int]]]  # MDP mode, actor factory
+
+
+def _sequence(actions: list[int]) -> Callable[[], Callable[[np.ndarray], int]]:
+    def make() -> Callable[[np.ndarray], int]:
+        it = iter(actions)
+        return lambda _obs: next(it)
+
+    return make
+
+
+def scripted(task_name: str) -> dict[str, Policy]:
     """name -> (MDP mode, factory of a fresh observation -> action function)."""
-    from rc_bullet.tasks import TASK_CLASSES
-
     skills = TASK_CLASSES[task_name].skill_names
+    option = {s: len(PRIMITIVE_NAMES) + i for i, s in enumerate(skills)}
+    out: dict[str, Policy] = {f"option {s}": ("rc", _sequence([option[s]])) for s in skills}
+    for prims, skill in SEQUENCES.get(task_name, []):
+        acts = [PRIMITIVE_NAMES.index(p) for p in prims] + [option[skill]]
+        out[f"{', '.join(prims)}, then {skill}"] = ("rc", _sequence(acts))
     retreat = PRIMITIVE_NAMES.index("-z")  # back along the TCP's approach axis
-
-    def open_then_retreat() -> Callable[[np.ndarray], int]:
-        count = {"n": 0}
-
-        def act(_obs: np.ndarray) -> int:
-            count["n"] += 1
-            return OPEN if count["n"] == 1 else retreat
-
-        return act
-
-    out = {
-        f"option {name}": ("rc", (lambda i=i: lambda _obs: len(PRIMITIVE_NAMES) + i))
-        for i, name in enumerate(skills)
-    }
-    out["open, then -z (RLR actions, 100 primitives)"] = ("rlr", open_then_retreat)
+    out["open, then -z (RLR actions)"] = ("rlr", _sequence([OPEN] + [retreat] * 100))
     return out
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="shelf")
-    p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--seed", type=int, default=1)
-    args = p.parse_args()
-    policies = scripted(args.task)
+def floor(task_name: str, episodes: int, seed: int) -> dict:
+    """Run every scripted recovery from every failure of the evaluation episodes."""
+    policies = scripted(task_name)
     recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
     nominal = 0
-    with make_task(args.task) as task:
-        for i in range(args.episodes):
-            rng = eval_rng(args.seed, i)
+    with make_task(task_name) as task:
+        for i in range(episodes):
+            rng = eval_rng(seed, i)
             task.reset(rng)
             result = run_plan(task)
             if result.success:
@@ -78,21 +96,41 @@ def main() -> None:
                 begin_recovery(task, np.random.default_rng(noise_seed))
                 ok = run_recovery(RecoveryMDP(task, None, mode), make_act()).success
                 recovered[name][kind] += int(ok)
-    print(
-        json.dumps(
-            {
-                "task": args.task,
-                "episodes": args.episodes,
-                "seed": args.seed,
-                "nominal_success": nominal / args.episodes,
-                "failures": dict(sorted(failures.items())),
-                "recovered": {
-                    n: {"total": sum(c.values()), **dict(sorted(c.items()))}
-                    for n, c in recovered.items()
-                },
-            }
-        )
-    )
+    return {
+        "task": task_name,
+        "episodes": episodes,
+        "seed": seed,
+        "nominal_success": nominal / episodes,
+        "failures": dict(sorted(failures.items())),
+        "recovered": {
+            n: {"total": sum(c.values()), **dict(sorted(c.items()))} for n, c in recovered.items()
+        },
+    }
+
+
+def markdown(res: dict) -> str:
+    kinds = list(res["failures"])
+    total = sum(res["failures"].values())
+    head = " | ".join(f"{k} ({res['failures'][k]})" for k in kinds)
+    lines = [
+        f"| scripted recovery | recovered of {total} | {head} |",
+        "|---|---|" + "---|" * len(kinds),
+    ]
+    for name, c in res["recovered"].items():
+        cells = " | ".join(str(c.get(k, 0)) for k in kinds)
+        lines.append(f"| {name} | {c['total']} | {cells} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="shelf", choices=list(TASK_CLASSES))
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--markdown", action="store_true", help="print a table, not JSON")
+    args = p.parse_args()
+    res = floor(args.task, args.episodes, args.seed)
+    print(markdown(res) if args.markdown else json.dumps(res))
 
 
 if __name__ == "__main__":

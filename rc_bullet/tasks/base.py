@@ -48,6 +48,9 @@ class Task:
     """
 
     name: ClassVar[str]
+    # bumped with any change of the task's dynamics, skills, reward or observation: datasets
+    # and runs record it, and those of another version are refused
+    version: ClassVar[int] = 1
     layout: ClassVar[Layout]
     skill_names: ClassVar[tuple[str, ...]]
     default_force_threshold: ClassVar[float]
@@ -205,12 +208,22 @@ class Task:
         if self.steps % self.cfg.noise_period == 0:
             self._noise = self._draw_noise()
         event = self.detector.check(self.current_skill, self.steps)
+        if event is not None:
+            event = event._replace(contacts=self._touched())
         if event is not None and self.failure is None:
             self.failure = event
             self.controller.set_goal(self.controller.tcp_pose())  # stop where it is
         for observer in self.observers:
             observer(self)
         return event
+
+    def _touched(self) -> tuple[str, ...]:
+        """Scene bodies the robot touches, or the object it holds touches (sorted)."""
+        robot = self.world.robot
+        touched = {o for _, o, _, _ in self.world.contacts(robot)}
+        if self.detector.held:
+            touched |= {o for _, o, _, _ in self.world.contacts(self.detector.target)}
+        return tuple(sorted(touched - {robot}))
 
     def reseed_noise(self, rng: np.random.Generator) -> None:
         """Draw the future observation noise from a generator seeded by ``rng`` (the current
@@ -281,7 +294,9 @@ class Task:
             "steps": self.steps,
             "actions": self.actions,
             "current_skill": self.current_skill,
-            "failure": None if self.failure is None else list(self.failure),
+            "failure": None
+            if self.failure is None
+            else [*self.failure[:4], list(self.failure.contacts)],
             "noise": self._noise.tolist(),
             "noise_rng": self._noise_rng.bit_generator.state,
             **({"yaw_noise": self._yaw_noise} if self.cfg.obs_yaw_noise_std else {}),
@@ -293,7 +308,9 @@ class Task:
         self.current_skill = str(state["current_skill"])
         f = state["failure"]
         self.failure = (
-            None if f is None else FailureEvent(str(f[0]), str(f[1]), int(f[2]), str(f[3]))
+            None
+            if f is None
+            else FailureEvent(str(f[0]), str(f[1]), int(f[2]), str(f[3]), tuple(f[4]))
         )
         self._noise = np.array(state["noise"], dtype=float)
         self._yaw_noise = float(state.get("yaw_noise", 0.0))

@@ -1,13 +1,14 @@
 """Pick-place: move a bread-like box from the source bin into the target bin.
 
-The robot sees the bread's pose with Gaussian errors, as a pose estimator's would be: std
-6 mm in x and y (``obs_noise_std``) and 5 deg in yaw (``obs_yaw_noise_std``), resampled every
-``noise_period`` control steps; everything else is observed exactly. The nominal skills
-grasp top-down, fingers across the bread's short side at the observed pose, and ignore the
-bin walls. A start close to a wall puts a finger on the wall's rim, which the wrist F/T
-sensor reports as a collision (the paper's dominant pick-place failure); a position error
-over 4 mm across the jaws, or a yaw error of a few degrees, lands a finger on the bread (the
-jaws open 6.8 cm around its 6 cm side).
+Fully observable, as in the paper (its pick-place observation has no noisy part); a perceived
+pose error is an opt-in config (``obs_noise_std``, ``obs_yaw_noise_std``). The bread has a
+square footprint, so the jaws can close across either pair of its sides: the skills grasp it
+top-down across the pair nearest the hand's current yaw (the hand turns at most 45 deg), and
+every later phase keeps the hand's orientation, as the authors' skills do. The skills ignore
+the bin walls: a bread near a wall puts a finger on the wall's rim as the hand reaches in, which
+the wrist F/T sensor reports as a collision (the paper's dominant pick-place failure). A
+quarter turn of the hand before an option makes the jaws close across the other pair of sides,
+so the fingers meet the bin from another side: the paper's learned recovery.
 """
 
 from __future__ import annotations
@@ -21,10 +22,10 @@ from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Pose
 
-HOVER = 0.065  # m: GoToGrasp stops the TCP this far above the grasp point
-SAFE_Z = 0.25  # m: TCP height for carrying (clears the bin walls)
+HOVER = 0.05  # m: GoToGrasp stops the TCP this far above the grasp point
+SAFE_Z = 0.20  # m: TCP height for carrying (the bread clears the bin walls)
 PLACE_CLEARANCE = 0.02  # m: bread bottom above the target bin floor at release
-APPROACH_SPEED = 0.08  # m/s
+APPROACH_SPEED = 0.2  # m/s: reaching in to grasp, lowering to place
 GOAL_CLEARANCE = 0.04  # m: TCP to bread centre for the goal to count
 
 
@@ -35,7 +36,8 @@ def top_down(yaw: float) -> np.ndarray:
 
 
 class GoToGrasp:
-    """Open the gripper and hover above the bread, jaws across its short side."""
+    """Open the gripper and hover above the bread, jaws across the pair of its sides nearest
+    the hand's yaw."""
 
     name = "GoToGrasp"
 
@@ -53,12 +55,13 @@ class Pick:
     name = "Pick"
 
     def phases(self, task: PickPlaceTask) -> list[Phase]:
-        grasp = task.grasp_pose(0.0)
-        up = Pose(np.array([*grasp.position[:2], SAFE_Z]), grasp.quat)
+        quat = task.controller.goal.quat  # the hand's orientation is kept from here on
+        grasp = Pose(task.grasp_pose(0.0).position, quat)
+        up = Pose(np.array([*grasp.position[:2], SAFE_Z]), quat)
         return [
             Move(grasp, APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_closed),
-            Move(up, APPROACH_SPEED),
+            Move(up),
         ]
 
     def achieved(self, task: PickPlaceTask) -> bool:
@@ -72,7 +75,7 @@ class GoToGoal:
 
     def phases(self, task: PickPlaceTask) -> list[Phase]:
         x, y = task.target_bin.position
-        return [Move(Pose(np.array([x, y, SAFE_Z]), task.controller.tcp_pose().quat))]
+        return [Move(Pose(np.array([x, y, SAFE_Z]), task.controller.goal.quat))]
 
     def achieved(self, task: PickPlaceTask) -> bool:
         return task.detector.held and task.in_target_bin(task.target_pose().position, z=False)
@@ -85,13 +88,13 @@ class Place:
 
     def phases(self, task: PickPlaceTask) -> list[Phase]:
         b = task.target_bin
-        tcp = task.controller.tcp_pose()
+        quat = task.controller.goal.quat
         h = task.scene.object("bread").size[2]
         z = b.wall + h / 2 + PLACE_CLEARANCE
         return [
-            Move(Pose(np.array([*b.position, z]), tcp.quat), APPROACH_SPEED),
+            Move(Pose(np.array([*b.position, z]), quat), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
-            Move(Pose(np.array([*b.position, SAFE_Z]), tcp.quat)),
+            Move(Pose(np.array([*b.position, SAFE_Z]), quat)),
         ]
 
     def achieved(self, task: PickPlaceTask) -> bool:
@@ -110,8 +113,8 @@ class PickPlaceTask(Task):
     layout = "pick-place"
     skill_names = ("GoToGrasp", "Pick", "GoToGoal", "Place")
     default_force_threshold = 50.0
-    default_noise_std = (0.006, 0.006, 0.0)
-    default_yaw_noise_std = math.radians(5.0)
+    # TCP at (0.55, 0, 0.22), pointing down, yaw 0: between the bins, a short reach to either
+    start_q = (0.0, 0.22686, 1.71992, 0.0, 1.22404, 0.0)
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
@@ -133,13 +136,15 @@ class PickPlaceTask(Task):
         return b
 
     def grasp_pose(self, above: float) -> Pose:
-        """TCP pose grasping the bread (``above`` m higher): jaws across its short (y) side,
-        the yaw taken modulo pi nearest to the current TCP yaw, so the wrist turns least."""
+        """TCP pose grasping the bread (``above`` m higher), top-down, jaws across the pair of
+        its sides nearest the hand's commanded yaw (the bread's yaw modulo pi/2 nearest to it),
+        so the hand turns at most 45 deg."""
         bread = self.observed_target_pose()
         yaw = math.atan2(bread.rotation[1, 0], bread.rotation[0, 0])
-        tcp = self.controller.tcp_pose().rotation
-        cur = math.atan2(tcp[1, 0], tcp[0, 0])
-        yaw = cur + (yaw - cur + math.pi / 2) % math.pi - math.pi / 2
+        goal = self.controller.goal.rotation
+        cur = math.atan2(goal[1, 0], goal[0, 0])
+        quarter = math.pi / 2
+        yaw = cur + (yaw - cur + quarter / 2) % quarter - quarter / 2
         return Pose.from_matrix(top_down(yaw), bread.position + np.array([0.0, 0.0, above]))
 
     def in_target_bin(self, p: np.ndarray, z: bool = True) -> bool:

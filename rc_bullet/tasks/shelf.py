@@ -1,13 +1,23 @@
 """The shelf tasks: put a box (or can, bottle) from the table into a five-wall shelf, upright.
 
-The robot sees the target's position with Gaussian noise (std 0 / 1 / 2 cm in x / y / z by
-default), resampled every ``noise_period`` control steps, and grasps it from the side: the TCP
-points along +x (into the shelf), the fingers close along y. The nominal skills trust that
-estimate, so a y error makes a finger strike the box and a z error carries the box too high or
-too low for the shelf opening: the failures the paper's nominal plan shows.
+Frames: the robot base frame, +x away from the robot. The robot approaches the shelf along +x
+and grasps the target from the side: the TCP points along +x (into the shelf), the fingers
+close along y.
 
-``cluttered-shelf`` adds clutter boxes standing on the shelf floor beside the place pose; the
-nominal skills ignore them.
+The robot sees the target's position with Gaussian noise of std (1, 0, 2) cm along (approach,
+lateral, vertical) = (x, y, z), the paper's "1 cm along y, 2 cm along z" carried from the
+authors' frame (approach +y) into ours, sample-and-hold once a second (``noise_period``).
+As in the authors' skills, only Pick reads that estimate: Move goes to a pre-place pose computed
+from the shelf's pose, and Place is relative to the hand pose it starts from (15 cm in, 2 cm
+down, open, retract 20 cm). Every skill keeps the hand's current orientation. So the one
+persistent error is the in-hand offset fixed at the grasp: a vertical error carries the box
+below its planned height (its bottom is planned 5 mm over the shelf floor, which stands on a
+5-10 cm pedestal), and it meets the floor's front edge below its centre of mass: the paper's
+dominant failure ("collision", or "collision-slip" when the box turns in the hand). A retry
+meets it again; a recovery that first moves the hand up, or in, changes where Place puts it.
+
+``cluttered-shelf`` adds two clutter boxes standing on the shelf floor, anywhere across its
+width (the authors' scenes place them without avoiding the box's path); the skills ignore them.
 """
 
 from __future__ import annotations
@@ -19,31 +29,34 @@ from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Pose
 
-# TCP along +x, fingers along world y: a side grasp reached from the home pose by pitching
+# TCP along +x, fingers along world y: the side grasp of the start posture
 SIDE_GRASP = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 
 GRASP_DEPTH = 0.04  # m: the TCP grasps this far past the target's near (-x) face
 PREGRASP = 0.08  # m: approach distance along +x before the grasp
-LIFT = 0.02  # m: lift after closing; the carried box clears the shelf floor by this (the
-# paper lowers it 2 cm before release)
-PLACE_IN = 0.15  # m: the pre-place pose is this far in front of the place pose
-PLACE_DOWN = 0.02  # m: lowering before release
-RETRACT = 0.20  # m: retreat along -x after release
-TRAVERSE_BACK = 0.08  # m: Move crosses to the shelf this far back, so the box clears its walls
-APPROACH_SPEED = 0.08  # m/s: final approaches
+LIFT = 0.03  # m: Pick lifts the target this far off the table after closing
+CARRY_CLEARANCE = 0.005  # m: planned gap under the carried target over the shelf floor
+TARGET_FRONT = 0.03  # m: the place target is this far in front of the shelf floor's centre
+PLACE_IN = 0.15  # m: Place pushes in this far from where it starts (the authors' 15 cm)
+PLACE_DOWN = 0.02  # m: then lowers this far before opening (the authors' 2 cm)
+RETRACT = 0.20  # m: then retreats this far along -x
+TRAVERSE_BACK = 0.06  # m: Move crosses to the shelf this far behind the pre-place pose
+APPROACH_SPEED = 0.2  # m/s: the grasp approach, the push into the shelf and the lowering
 # goal tolerances
-GOAL_RADIUS = 0.05  # m, target centre to the shelf's centre (xy)
+GOAL_RADIUS = 0.05  # m, target centre to the place target (xy)
 GOAL_HEIGHT = 0.015  # m, target bottom above the shelf floor
 GOAL_TILT = np.radians(11.0)
 GOAL_RETRACTED = 0.20  # m, TCP to target centre
 
 
-def _at(p: np.ndarray) -> Pose:
-    return Pose.from_matrix(SIDE_GRASP, np.asarray(p, dtype=float))
+def _keep(task: Task, p: np.ndarray) -> Pose:
+    """``p`` (m, world) at the hand's current commanded orientation."""
+    return Pose(np.asarray(p, dtype=float), task.controller.goal.quat)
 
 
 class ShelfPick:
-    """Go to the observed target, close the gripper, lift. Sub-goal: held and lifted."""
+    """Go to the observed target (the only skill that reads the estimate), close, lift.
+    Sub-goal: held and lifted."""
 
     name = "Pick"
 
@@ -52,10 +65,10 @@ class ShelfPick:
         grasp = np.array([x - task.target_size[0] / 2 + GRASP_DEPTH, y, z])
         return [
             Grip(task.world.robot_desc.gripper_open),
-            Move(_at(grasp - [PREGRASP, 0.0, 0.0])),
-            Move(_at(grasp), APPROACH_SPEED),
+            Move(_keep(task, grasp - [PREGRASP, 0.0, 0.0])),
+            Move(_keep(task, grasp), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_closed),
-            Move(_at(grasp + np.array([0.0, 0.0, LIFT])), APPROACH_SPEED),
+            Move(_keep(task, grasp + np.array([0.0, 0.0, LIFT])), APPROACH_SPEED),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
@@ -64,39 +77,42 @@ class ShelfPick:
 
 
 class ShelfMove:
-    """Carry the target to the pre-place pose, in front of the shelf opening."""
+    """Carry the target to the pre-place pose, PLACE_IN in front of the place pose, computed
+    from the shelf's pose alone (not from the target estimate)."""
 
     name = "Move"
 
     def phases(self, task: ShelfTask) -> list[Phase]:
-        cur = task.controller.tcp_pose().position
+        cur = task.controller.goal.position
         pre = task.place_tcp() - [PLACE_IN, 0.0, 0.0]
+        back = pre[0] - TRAVERSE_BACK  # up and back first: the box clears the shelf's walls
         return [
-            Move(_at([cur[0], cur[1], pre[2]])),
-            Move(_at([min(cur[0], pre[0]) - TRAVERSE_BACK, pre[1], pre[2]])),
-            Move(_at(pre)),
+            Move(_keep(task, [min(cur[0], back), cur[1], pre[2]])),
+            Move(_keep(task, [back, pre[1], pre[2]])),
+            Move(_keep(task, pre)),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
         pre = task.place_tcp() - [PLACE_IN, 0.0, 0.0]
-        # against the current (noisy) estimate the Move was planned with a past sample of
-        near = np.linalg.norm(task.controller.tcp_pose().position - pre) < 0.05
+        near = np.linalg.norm(task.controller.tcp_pose().position - pre) < 0.02
         return task.detector.held and bool(near)
 
 
 class ShelfPlace:
-    """Push the target into the shelf, lower it, release, retract. Sub-goal: the task goal."""
+    """From the hand pose it starts at: push PLACE_IN along +x, lower PLACE_DOWN, open,
+    retract RETRACT. Sub-goal: the task goal."""
 
     name = "Place"
 
     def phases(self, task: ShelfTask) -> list[Phase]:
-        place = task.place_tcp()
-        down = place - [0.0, 0.0, PLACE_DOWN]
+        start = task.controller.goal.position
+        inside = start + np.array([PLACE_IN, 0.0, 0.0])
+        down = inside - [0.0, 0.0, PLACE_DOWN]
         return [
-            Move(_at(place), APPROACH_SPEED),
-            Move(_at(down), APPROACH_SPEED),
+            Move(_keep(task, inside), APPROACH_SPEED),
+            Move(_keep(task, down), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
-            Move(_at(down - [RETRACT, 0.0, 0.0])),
+            Move(_keep(task, down - [RETRACT, 0.0, 0.0])),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
@@ -108,14 +124,15 @@ class ShelfTask(Task):
 
     Observation (float64, in order): TCP position (3, m), TCP rotation (6, first two columns),
     finger opening (1, m), the target's observed position (3, m, noisy), the shelf's floor centre
-    (3, m), the shelf's interior height (1, m), actions taken so far (1).
+    (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
+    target's position is observed exactly.
     """
 
     name = "shelf"
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     default_force_threshold = 30.0
-    default_noise_std = (0.0, 0.01, 0.02)
+    default_noise_std = (0.01, 0.0, 0.02)
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
     # stay on this branch, clear of the straight-wrist singularity q5 = 0
     start_q = (0.0, 0.15341, 2.37595, 0.0, -0.95857, 0.0)
@@ -148,19 +165,24 @@ class ShelfTask(Task):
         s = self.shelf
         return np.array([s.position[0], s.position[1], s.elevation + s.wall])
 
-    def place_tcp(self) -> np.ndarray:
-        """Where the TCP releases: so that the target, where the robot *believes* it sits in
-        the hand (TCP minus its observed position), is centred on the shelf floor, LIFT above
-        it. The nominal model trusts the noisy estimate, here as everywhere."""
+    def place_target(self) -> np.ndarray:
+        """Where Place should leave the target's centre while it is still carried (m, world):
+        TARGET_FRONT in front of the shelf floor's centre, its bottom CARRY_CLEARANCE over the
+        floor. From the shelf's pose alone."""
         c = self.shelf_center()
-        h = self.target_size[2]
-        in_hand = self.controller.tcp_pose().position - self.observed_target_position()
-        return np.array([c[0], c[1], c[2] + h / 2 + LIFT]) + in_hand
+        bottom = c[2] + CARRY_CLEARANCE
+        return np.array([c[0] - TARGET_FRONT, c[1], bottom + self.target_size[2] / 2])
+
+    def place_tcp(self) -> np.ndarray:
+        """The TCP position that puts the target at :meth:`place_target` if it sits in the hand
+        as the plan grasps it (GRASP_DEPTH past its near face, centred): the nominal model,
+        blind to the in-hand error."""
+        return self.place_target() - [self.target_size[0] / 2 - GRASP_DEPTH, 0.0, 0.0]
 
     def goal_reached(self) -> bool:
         pose = self.target_pose()
         c = self.shelf_center()
-        if np.linalg.norm(pose.position[:2] - c[:2]) > GOAL_RADIUS:
+        if np.linalg.norm(pose.position[:2] - self.place_target()[:2]) > GOAL_RADIUS:
             return False
         bottom = pose.position[2] - self.target_size[2] / 2
         if not -0.005 < bottom - c[2] < GOAL_HEIGHT:
