@@ -285,7 +285,7 @@ class SceneConfig:
     clutter_thickness: float = 0.04
     clutter_width: Range = (0.10, 0.12)
     clutter_height: Range = (0.12, 0.14)
-    clutter_density: Range = (150.0, 250.0)
+    clutter_density: Range = (90.0, 110.0)  # the authors' 100 kg/m^3
     clutter_y: Range = (-0.13, 0.13)
     clutter_x: Range = (-0.02, 0.03)
     # pick-place: two robosuite-sized bins and a bread-like box

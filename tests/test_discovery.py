@@ -96,7 +96,8 @@ def test_discover_refuses_an_existing_dir_and_leaves_no_partial_dataset(dataset,
 def test_cli_nominal_and_discover_print_one_json_object(tmp_path, capsys):
     assert cli.main(["nominal", "--task", "shelf", "--episodes", "2", "--seed", "0", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"task", "episodes", "success_rate", "failures", "seed"}
+    keys = {"task", "episodes", "success_rate", "mean_steps", "failures", "failure_contacts"}
+    assert set(out) == {*keys, "seed"}
     assert out["episodes"] == 2 and 0.0 <= out["success_rate"] <= 1.0
     d = tmp_path / "ds"
     args = ["discover", "--task", "shelf", "--failures", "1", "--seed", "3", "--out", str(d)]

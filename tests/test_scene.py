@@ -52,7 +52,8 @@ def test_sampling_is_deterministic_and_randomized():
 
 def test_shelf_geometry_is_five_walls_open_towards_the_robot(shelf_scene):
     shelf = shelf_scene.fixture("shelf")
-    assert len(shelf.pieces()) == 5
+    assert 0.05 <= shelf.elevation <= 0.10  # five walls on a pedestal (the authors' 5-10 cm)
+    assert len(shelf.pieces()) == 6
     d, w, _ = shelf.interior
     assert (d, w) == (0.20, 0.30) and shelf.wall == 0.01
     centers = np.array([p.center for p in shelf.pieces()])

@@ -8,7 +8,7 @@ from rc_bullet import cli
 
 def test_render_writes_a_gif_and_a_png(tmp_path, capsys):
     gif = tmp_path / "ep.gif"
-    args = ["render", "--task", "shelf", "--seed", "0", "--every", "20"]
+    args = ["render", "--task", "shelf", "--seed", "0", "--every", "10"]
     assert cli.main([*args, "--out", str(gif)]) == 0
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames > 10 and im.size == (400, 300)

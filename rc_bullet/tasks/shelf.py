@@ -46,7 +46,10 @@ APPROACH_SPEED = 0.2  # m/s: the grasp approach, the push into the shelf and the
 GOAL_RADIUS = 0.05  # m, target centre to the place target (xy)
 GOAL_HEIGHT = 0.015  # m, target bottom above the shelf floor
 GOAL_TILT = np.radians(11.0)
-GOAL_RETRACTED = 0.20  # m, TCP to target centre
+# m, TCP to target centre: the hand has withdrawn clear of the box (its half-length is 6 cm).
+# Not 0.20: the nominal release leaves the TCP 0.22 m away after the 0.20 m retract, but a
+# box pushed 2-3 cm back in the hand by a collision, then placed well, ends 0.17-0.19 away
+GOAL_RETRACTED = 0.15
 
 
 def _keep(task: Task, p: np.ndarray) -> Pose:
