@@ -41,7 +41,8 @@ def run_nominal(
     ``{"task", "episodes", "success_rate", "mean_steps", "failures": {type: count},
     "failure_contacts": {body: failures}, "seed"}``: ``mean_steps`` is the mean number of
     control steps of the successful episodes (``None`` without one), ``failure_contacts``
-    counts the failures in which the robot touched each scene body when the detector fired."""
+    counts the failures in which the robot, or the object it holds, touched each scene body
+    when the detector fired."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     counts: Counter[str] = Counter()

@@ -33,6 +33,8 @@ SEQUENCES: dict[str, list[tuple[tuple[str, ...], str]]] = {
     "shelf": [
         (("+x",), "Place"),
         (("+x", "+x"), "Place"),
+        (("+x", "+x", "+x"), "Place"),
+        (("-z", "+x", "+x"), "Place"),
         (("+z",), "Place"),
         (("+z", "+z"), "Place"),
         (("+x", "+z"), "Place"),
