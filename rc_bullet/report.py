@@ -267,6 +267,42 @@ def _plot_options(task: str, runs: list[dict[str, Any]], names: list[str], path:
     _save(fig, path)
 
 
+def recovery_by_type(methods: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, list[int]]]:
+    """{method: {failure type: [failures, recovered]}} summed over the runs' evaluations."""
+    out: dict[str, dict[str, list[int]]] = {}
+    for method in METHODS:
+        for run in methods.get(method, []):
+            for kind, (n, rec) in ((run["eval"] or {}).get("by_failure_type") or {}).items():
+                acc = out.setdefault(method, {}).setdefault(kind, [0, 0])
+                acc[0] += int(n)
+                acc[1] += int(rec)
+    return out
+
+
+def _plot_by_type(task: str, methods: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    counts = recovery_by_type(methods)
+    kinds = sorted({k for per in counts.values() for k in per})
+    fig, ax = plt.subplots(figsize=(6, 4))
+    width = 0.8 / max(1, len(counts))
+    for i, (method, per) in enumerate(counts.items()):
+        x = np.arange(len(kinds)) + (i - (len(counts) - 1) / 2) * width
+        n = np.array([per.get(k, [0, 0])[0] for k in kinds], dtype=float)
+        rec = np.array([per.get(k, [0, 0])[1] for k in kinds], dtype=float)
+        share = np.divide(rec, n, out=np.zeros_like(rec), where=n > 0)
+        seeds = len(methods[method])
+        bars = ax.bar(
+            x, share, width, color=COLORS[method], label=f"{LABELS[method][4:]} (n={seeds})"
+        )
+        labels = [f"{int(r)}/{int(t)}" for r, t in zip(rec, n, strict=True)]
+        ax.bar_label(bars, labels=labels, fontsize=7, padding=1)
+    ax.set_xticks(np.arange(len(kinds)), kinds)
+    ax.set_ylim(0, 1.1)
+    ax.set_ylabel("share of failures recovered")
+    ax.set_title(f"{task}: recovery by failure type (recovered/failures, all seeds)")
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
 def _save(fig: Any, path: Path) -> None:
     buf = io.BytesIO()
     fig.tight_layout()
@@ -294,10 +330,13 @@ def write_report(root: str | Path, out: str | Path) -> list[Path]:
     for task, methods in found.items():
         files.append(out / f"curves_{task}.png")
         _plot_curves(task, methods, files[-1])
+        if recovery_by_type(methods):
+            files.append(out / f"by_failure_type_{task}.png")
+            _plot_by_type(task, methods, files[-1])
         if methods.get("rc"):
             files.append(out / f"options_{task}.png")
             _plot_options(task, methods["rc"], list(TASK_CLASSES[task].skill_names), files[-1])
     return files
 
 
-__all__ = ["collect", "lazy_savings", "steps_to_reach", "table", "write_report"]
+__all__ = ["collect", "lazy_savings", "recovery_by_type", "steps_to_reach", "table", "write_report"]

@@ -8,7 +8,7 @@ import pytest
 from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml
 from rc_bullet.evaluate import evaluate, load_policy, mean_ci, wilson
-from rc_bullet.report import steps_to_reach, write_report
+from rc_bullet.report import collect, recovery_by_type, steps_to_reach, write_report
 from rc_bullet.sweep import plan_jobs, run_job
 from rc_bullet.train import is_complete, train
 
@@ -103,6 +103,17 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     files = write_report(root, tmp_path / "report")
     names = {f.name for f in files}
     assert {"table1.md", "table1.csv", "curves_shelf.png", "options_shelf.png"} <= names
+    assert "by_failure_type_shelf.png" in names
+    by_type = recovery_by_type(collect(root)["shelf"])
+    rc_eval = json.loads((runs[0] / "eval.json").read_text())["by_failure_type"]
+    assert by_type["rc"] == {  # summed over the two RC seeds' evaluations
+        k: [v[0] + w[0], v[1] + w[1]]
+        for (k, v), w in zip(
+            rc_eval.items(),
+            json.loads((runs[1] / "eval.json").read_text())["by_failure_type"].values(),
+            strict=True,
+        )
+    }
     table = (tmp_path / "report" / "table1.md").read_text()
     assert "| shelf |" in table and "(n=2)" in table
     with pytest.raises(FileNotFoundError, match="no complete runs"):
