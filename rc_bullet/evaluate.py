@@ -103,22 +103,20 @@ class Policy:
 TASK_FILE = "task.json"  # {"task", "version"}: the task code a run was trained against
 
 
-def check_run_version(run: str | Path) -> None:
-    """Refuse a run trained against another version of its task's code (runs from before
+def check_run_version(run: str | Path, task: str) -> None:
+    """Refuse a run of ``task`` trained against another version of its code (runs from before
     versions were recorded have no ``task.json``: version 0)."""
-    run = Path(run)
-    cfg = load_yaml(TrainConfig, run / "config.yaml")
-    path = run / TASK_FILE
+    path = Path(run) / TASK_FILE
     version = json.loads(path.read_text())["version"] if path.exists() else 0
-    check_task_version(cfg.task, int(version), str(run))
+    check_task_version(task, int(version), str(run))
 
 
 def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
     """Load ``RUN/model.zip`` (or a checkpoint's), its VecNormalize statistics and, for PP,
     its precondition models."""
     run = Path(run)
-    check_run_version(run)
     cfg = load_yaml(TrainConfig, run / "config.yaml")
+    check_run_version(run, cfg.task)
     model_path = run / model_file
     if not model_path.exists():
         raise FileNotFoundError(f"{model_path}: no trained model (is the run complete?)")

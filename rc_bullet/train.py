@@ -269,7 +269,7 @@ class Trainer:
         self.resumes = 0
         ckpt = out / "checkpoint"
         if resume and ckpt.exists():
-            check_run_version(out)
+            check_run_version(out, cfg.task)
             state = json.loads((ckpt / "state.json").read_text())
             self.resumes = int(state["resumes"]) + 1
             self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
