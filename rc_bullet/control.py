@@ -1,6 +1,7 @@
 """Cartesian impedance control of the TCP and force-limited gripper commands.
 
-The law, evaluated every ``torque_every`` physics steps with PyBullet's motors off::
+The law, evaluated from the measured state before every physics step (held for
+``torque_every`` of them) with PyBullet's motors off::
 
     e   = [p_goal - p ; log(R_goal R^T)]          (world frame, clipped)
     v   = J(q) dq                                  (LOCAL_WORLD_ALIGNED at the TCP)
@@ -61,6 +62,10 @@ class ArmController:
         self._m_diag = np.zeros(6)
         self._lower_soft = self.model.lower + g.limit_margin
         self._upper_soft = self.model.upper - g.limit_margin
+        self._lower_list = self._lower_soft.tolist()
+        self._upper_list = self._upper_soft.tolist()
+        self._physics_step = 0
+        self._held = np.zeros(len(self._arm))
         self.set_goal(self.tcp_pose())
         self.gripper_target = desc.gripper_open
         self.set_gripper(self.gripper_target)
@@ -121,12 +126,16 @@ class ArmController:
         zs = self.gains.damping_ratio * self._sqrt_k
         self._damping = a * zs[None, :] + zs[:, None] * a
 
-    def torque(self, update_damping: bool = False) -> np.ndarray:
-        """The impedance torques (N m) for the current simulated state."""
-        js = self.world.joint_state(self._robot, self._arm)
-        q, dq = js.position, js.velocity
+    def _law(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """The impedance torques (N m) at the measured ``q`` (rad), ``dq`` (rad/s); called
+        before every physics step, so it keeps to few NumPy calls."""
+        k = self._physics_step
+        self._physics_step = k + 1
+        every = self.gains.torque_every
+        if k % every:
+            return self._held
         e_pos, e_rot, jac, g = self.model.task_state(q, *self._goal_cache)
-        if update_damping:
+        if k == 0:
             self._update_damping(q, jac)
         gains = self.gains
         n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
@@ -136,24 +145,33 @@ class ArmController:
             e_rot *= gains.max_rotation_error / n_rot
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
         tau = jac.T @ wrench + g
-        below = self._lower_soft - q
-        above = q - self._upper_soft
-        if below.max() > 0.0 or above.max() > 0.0:
+        qs = q.tolist()
+        if any(a < b for a, b in zip(qs, self._lower_list)) or any(
+            a > b for a, b in zip(qs, self._upper_list)
+        ):
             # one-sided spring-dampers near the joint limits, shaped by each joint's inertia
-            below, above = np.maximum(below, 0.0), np.maximum(above, 0.0)
+            below = np.maximum(self._lower_soft - q, 0.0)
+            above = np.maximum(q - self._upper_soft, 0.0)
             w = gains.limit_frequency
             zone = (below > 0) | (above > 0)
             tau += self._m_diag * (w * w * (below - above) - 2.0 * w * dq * zone)
-        return np.clip(tau, -gains.max_torque, gains.max_torque)
+        # np.clip's dispatch costs more than the two ufuncs it amounts to
+        self._held = np.minimum(np.maximum(tau, -gains.max_torque), gains.max_torque)
+        return self._held
+
+    def torque(self) -> np.ndarray:
+        """The impedance torques (N m) for the current simulated state, as the first physics
+        step of a control step applies them (the damping refreshed there)."""
+        js = self.world.joint_state(self._robot, self._arm)
+        self._physics_step = 0
+        return self._law(js.position, js.velocity)
 
     def step(self, control_steps: int = 1) -> None:
         """Advance ``control_steps`` control steps (each ``SimConfig.substeps`` physics steps)."""
-        every = self.gains.torque_every
         n = self.world.cfg.substeps
         for _ in range(control_steps):
-            for k in range(0, n, every):
-                self.world.set_torques(self._robot, self._arm, self.torque(k == 0))
-                self.world.step(min(every, n - k))
+            self._physics_step = 0
+            self.world.step_torque_law(self._robot, self._arm, n, self._law)
 
     # -- snapshot state -----------------------------------------------------------------------
 

@@ -18,12 +18,14 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
 import sys
 import tempfile
 import weakref
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -454,6 +456,44 @@ class World:
                     self._bodies[body], joints, pybullet.TORQUE_CONTROL, forces=tau
                 )
             c.stepSimulation()
+        self.sim_steps += n
+
+    def step_torque_law(
+        self,
+        body: str,
+        joints: list[int],
+        n: int,
+        law: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    ) -> None:
+        """Advance ``n`` physics steps under a joint-torque feedback law.
+
+        Before each step, read the positions (rad) and velocities (rad/s) of ``joints`` and
+        apply ``law(q, dq)`` (N m) for that step; the last torques stay held afterwards, as
+        after :meth:`set_torques`. This is the controller's hot loop, so it calls PyBullet's
+        functions directly rather than through the client wrapper.
+        """
+        if n < 1:
+            return
+        bid, cid = self.body(body), self._client._client
+        joints = list(joints)
+        others = [(self._bodies[b], j, t) for b, (j, t) in self._torques.items() if b != body]
+        get, command, step = (
+            pybullet.getJointStates,
+            pybullet.setJointMotorControlArray,
+            pybullet.stepSimulation,
+        )
+        mode = pybullet.TORQUE_CONTROL
+        tau: list[float] = []
+        for _ in range(n):
+            states = get(bid, joints, physicsClientId=cid)
+            tau = law(np.array([s[0] for s in states]), np.array([s[1] for s in states])).tolist()
+            if len(tau) != len(joints) or not math.isfinite(sum(tau)):
+                raise SimError(f"torque law gave {tau} for {len(joints)} joints of {body!r}")
+            for other, j, t in others:
+                command(other, j, mode, forces=t, physicsClientId=cid)
+            command(bid, joints, mode, forces=tau, physicsClientId=cid)
+            step(physicsClientId=cid)
+        self._torques[body] = (joints, tau)
         self.sim_steps += n
 
     @property

@@ -53,7 +53,7 @@ def bench_control(n_control: int) -> dict:
         k = 2000
         t = time.perf_counter()
         for _ in range(k):
-            ctl.torque()
+            ctl.torque()  # the first physics step's law: the model and the damping refreshed
         law_us = (time.perf_counter() - t) / k * 1e6
     return {
         "control_steps_per_s": wrapped,
