@@ -146,8 +146,8 @@ class ArmController:
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
         tau = jac.T @ wrench + g
         qs = q.tolist()
-        if any(a < b for a, b in zip(qs, self._lower_list)) or any(
-            a > b for a, b in zip(qs, self._upper_list)
+        if any(a < b for a, b in zip(qs, self._lower_list, strict=True)) or any(
+            a > b for a, b in zip(qs, self._upper_list, strict=True)
         ):
             # one-sided spring-dampers near the joint limits, shaped by each joint's inertia
             below = np.maximum(self._lower_soft - q, 0.0)
