@@ -116,15 +116,16 @@ def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
 
 
 def _progress(label: str, total: int, quiet: bool):
-    """A one-line progress counter on stderr (stdout stays clean for --json)."""
-    start = time.perf_counter()
+    """Progress on stderr (stdout stays clean for --json): a bar on a terminal, a line now and
+    then in a log file."""
+    from rc_bullet.progress import Progress
+
+    bar = Progress(label, total, quiet=quiet, interval=30.0)
 
     def show(done: int, extra: str = "") -> None:
-        if quiet:
-            return
-        rate = done / max(time.perf_counter() - start, 1e-9)
-        end = "\n" if done >= total else ""
-        print(f"\r{label}: {done}/{total} {extra} ({rate:.1f}/s)", end=end, file=sys.stderr)
+        bar.update_to(done, extra)
+        if done >= total:
+            bar.close(extra)
 
     return show
 
@@ -253,7 +254,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from rc_bullet.evaluate import evaluate
 
     show = _progress(f"evaluate {args.task}", args.episodes, args.quiet)
-    res = evaluate(args.task, args.policy, args.episodes, args.seed, lambda i, _: show(i))
+    res = evaluate(
+        args.task,
+        args.policy,
+        args.episodes,
+        args.seed,
+        lambda i, _: show(i),
+        prefixes=args.prefixes,
+    )
     if args.json:
         print(json.dumps(res))
     else:
@@ -379,6 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
     e.add_argument("--episodes", type=int, required=True)
     e.add_argument("--seed", type=int, required=True)
+    e.add_argument(
+        "--prefixes",
+        type=Path,
+        help="nominal-prefix cache directory: reused when it matches, simulated into when absent",
+    )
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--quiet", action="store_true", help="no progress on stderr")
     e.set_defaults(func=cmd_evaluate)

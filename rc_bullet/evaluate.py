@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,8 @@ from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
-from rc_bullet.skills import run_plan
+from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
+from rc_bullet.scene import SceneSpec
 from rc_bullet.tasks import TASK_CLASSES, check_task_version, make_task
 
 EVAL_STREAM = 7_000_001
@@ -153,13 +155,16 @@ def evaluate(
     seed: int,
     progress: Callable[[int, int], None] | None = None,
     save: bool = True,
+    prefixes: str | Path | None = None,
 ) -> dict[str, Any]:
     """Evaluate the policies of ``runs`` on the same ``episodes`` fresh episodes.
 
     Returns ``{"task", "episodes", "seed", "nominal_success", "overall_success",
     "recovery_success", "ci95", "runs": [...]}``: overall and recovery success are means over
     the runs, ``ci95`` their Student-t interval (one run: the Wilson interval over episodes).
-    With ``save`` each run gets ``RUN/eval.json``.
+    With ``save`` each run gets ``RUN/eval.json``. With ``prefixes`` (a directory) the nominal
+    part of the episodes comes from that cache (:mod:`rc_bullet.prefixes`), simulated into it
+    first if it is not there; the outcomes are the same either way.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -171,36 +176,58 @@ def evaluate(
     if any(c != configs[0] for c in configs):
         raise ValueError("the runs were trained under different task configurations")
     cfg = configs[0] if configs else TaskConfig()
+    start = time.perf_counter()
+
+    def rng_of(i: int) -> np.random.Generator:
+        return eval_rng(seed, i)
+
+    cache = (
+        None
+        if prefixes is None
+        else nominal_prefixes(prefixes, task_name, cfg, seed, episodes, rng_of)
+    )
     task = make_task(task_name, cfg)
     nominal, failed = 0, 0
     recovered = [0] * len(policies)
+    recovery_s = [0.0] * len(policies)
     by_type: list[dict[str, list[int]]] = [{} for _ in policies]  # type -> [failures, recovered]
+    # per failure: episode, nominal outcome, recovered, control steps, actions (paired tests)
+    detail: list[list[dict[str, Any]]] = [[] for _ in policies]
     try:
-        for i in range(episodes):
-            rng = eval_rng(seed, i)
-            task.reset(rng)
-            result = run_plan(task)
-            if result.success:
+        for i, outcome, noise_seed, state in _prefixes(task, episodes, rng_of, cache):
+            if outcome == "success":
                 nominal += 1
-            elif result.failure is not None:
+            elif noise_seed is not None:
                 failed += 1
-                snap, scene = task.save(), task.scene
-                noise_seed = int(rng.integers(2**63))
+                snap, scene = state()
                 for j, p in enumerate(policies):
+                    t = time.perf_counter()
                     task.restore(snap, scene)
                     begin_recovery(task, np.random.default_rng(noise_seed))
                     mdp = RecoveryMDP(task, p.cfg.env, p.mode)
-                    ok = run_recovery(mdp, p.act, p.finisher()).success
+                    rec = run_recovery(mdp, p.act, p.finisher())
+                    ok = rec.success
+                    detail[j].append(
+                        {
+                            "episode": i,
+                            "failure": outcome,
+                            "recovered": ok,
+                            "steps": rec.sim_steps,
+                            "actions": list(rec.actions),
+                        }
+                    )
                     recovered[j] += ok
-                    counts = by_type[j].setdefault(result.failure.type, [0, 0])
+                    counts = by_type[j].setdefault(outcome, [0, 0])
                     counts[0] += 1
                     counts[1] += ok
+                    recovery_s[j] += time.perf_counter() - t
             if progress is not None:
                 progress(i + 1, episodes)
     finally:
         task.close()
+    nominal_s = time.perf_counter() - start - sum(recovery_s)
     per_run = []
-    for p, r, types in zip(policies, recovered, by_type, strict=True):
+    for j, (p, r, types) in enumerate(zip(policies, recovered, by_type, strict=True)):
         entry = {
             "run": str(p.run),
             "method": p.cfg.method,
@@ -209,6 +236,13 @@ def evaluate(
             "recovery_success": r / failed if failed else 0.0,
             "recovered": r,
             "by_failure_type": dict(sorted(types.items())),
+            "failures_detail": detail[j],
+            # the shared nominal part is split evenly between the runs evaluated together
+            "wall_s": {
+                "nominal": round(nominal_s / len(policies), 2),
+                "recovery": round(recovery_s[j], 2),
+                "prefix_cache": cache is not None,
+            },
         }
         per_run.append(entry)
         if save:
@@ -243,6 +277,26 @@ def evaluate(
         "failures": failed,
         "runs": per_run,
     }
+
+
+_State = Callable[[], tuple[Any, SceneSpec]]
+
+
+def _prefixes(
+    task: Any,
+    episodes: int,
+    rng_of: Callable[[int], np.random.Generator],
+    cache: NominalPrefixes | None,
+) -> Iterator[tuple[int, str, int | None, _State]]:
+    """``(index, outcome, noise_seed, state)`` per episode, ``state()`` giving the snapshot
+    and scene of its live failure: read from ``cache``, or simulated now in ``task``."""
+    if cache is not None:
+        for p in cache:
+            yield p.index, p.outcome, p.noise_seed, p.load
+        return
+    for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
+        live = (task.save(), task.scene) if noise_seed is not None else None
+        yield i, outcome, noise_seed, (lambda s=live: s)
 
 
 def score_records(

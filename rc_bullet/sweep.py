@@ -4,6 +4,8 @@ Layout of a sweep directory (``rc-bullet report`` reads it)::
 
     RUNS_DIR/sweeps.jsonl                 one line per invocation: the matrix it was asked for
     RUNS_DIR/failures/<task>/             the failure dataset of each task (discovered once)
+    RUNS_DIR/nominal/<key>/               the nominal prefixes of each task's evaluation
+                                          episodes (simulated once; rc_bullet.prefixes)
     RUNS_DIR/<task>/<method>/seed<S>/     one run (see rc_bullet.train), with eval.json
 
 Every run is resumable and skipped once complete (trained, and evaluated with the same
@@ -25,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from rc_bullet.config import TrainConfig
+from rc_bullet.progress import Progress
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,7 @@ class Job:
     run: str
     episodes: int
     eval_seed: int
+    prefixes: str | None = None  # the nominal-prefix cache of the evaluation episodes
 
 
 def run_dir(root: str | Path, task: str, method: str, seed: int) -> Path:
@@ -43,6 +47,16 @@ def run_dir(root: str | Path, task: str, method: str, seed: int) -> Path:
 
 def failures_dir(root: str | Path, task: str) -> Path:
     return Path(root) / "failures" / task
+
+
+def prefixes_dir(root: str | Path, task: str, episodes: int, eval_seed: int) -> Path:
+    """The nominal-prefix cache of ``task``'s evaluation episodes, keyed by the task config of
+    its failure dataset (the config every run of the sweep trains and is evaluated under)."""
+    from rc_bullet.discovery import FailureDataset
+    from rc_bullet.prefixes import prefix_dir_name
+
+    cfg = FailureDataset(failures_dir(root, task)).task_config
+    return Path(root) / "nominal" / prefix_dir_name(task, cfg, eval_seed, episodes)
 
 
 def _evaluated(run: Path, episodes: int, seed: int) -> dict[str, Any] | None:
@@ -63,8 +77,39 @@ def run_job(job: Job) -> dict[str, Any]:
     if done is not None and is_complete(run):
         return {**done, "skipped": True}
     result = train(job.cfg, run, resume=(run / "config.yaml").exists(), progress=False)
-    ev = evaluate(job.cfg.task, [run], job.episodes, job.eval_seed)
-    return {**ev["runs"][0], "task": job.cfg.task, "train": result, "skipped": False}
+    ev = evaluate(job.cfg.task, [run], job.episodes, job.eval_seed, prefixes=job.prefixes)
+    entry = ev["runs"][0]
+    result = record_wall_time(run, entry["wall_s"])
+    return {**entry, "task": job.cfg.task, "train": result, "skipped": False}
+
+
+def record_wall_time(run: Path, evaluation: dict[str, Any]) -> dict[str, Any]:
+    """Add the evaluation's wall time to ``RUN/result.json``'s split; returns the result."""
+    from rc_bullet.files import write_json
+    from rc_bullet.train import RESULT
+
+    result = json.loads((run / RESULT).read_text())
+    wall = dict(result.get("wall", {}))
+    wall["evaluation_nominal_s"] = evaluation["nominal"]
+    wall["evaluation_recovery_s"] = evaluation["recovery"]
+    wall["evaluation_prefix_cache"] = evaluation["prefix_cache"]
+    result["wall"] = wall
+    write_json(run / RESULT, result)
+    return result
+
+
+def prefix_job(task: str, episodes: int, eval_seed: int, root: str) -> dict[str, Any]:
+    """Simulate ``task``'s nominal evaluation prefixes into the sweep's cache, once."""
+    from rc_bullet.discovery import FailureDataset
+    from rc_bullet.evaluate import eval_rng
+    from rc_bullet.prefixes import nominal_prefixes
+
+    path = prefixes_dir(root, task, episodes, eval_seed)
+    cached = (path / "manifest.json").exists()
+    cfg = FailureDataset(failures_dir(root, task)).task_config
+    cache = nominal_prefixes(path, task, cfg, eval_seed, episodes, lambda i: eval_rng(eval_seed, i))
+    failed = sum(p.failed for p in cache)
+    return {"task": task, "path": str(path), "failures": failed, "skipped": cached}
 
 
 def discover_job(task: str, failures: int, seed: int, out: str) -> dict[str, Any]:
@@ -124,8 +169,13 @@ def sweep(
     ray_address: str | None = None,
     base: TrainConfig | None = None,
     progress: Callable[[str], None] | None = None,
+    show_bar: bool = True,
+    poll_s: float = 10.0,
 ) -> list[dict[str, Any]]:
-    """Discover each task's failures, then train and evaluate every run of the matrix."""
+    """Discover each task's failures, simulate its evaluation episodes' nominal prefixes,
+    then train and evaluate every run of the matrix. ``progress`` gets one line per finished
+    run; ``show_bar`` adds one progress bar over the whole matrix (control steps) on stderr,
+    refreshed every ``poll_s`` seconds."""
     root = Path(root)
     if ray_address:
         root = root.resolve()  # Ray workers do not share the driver's working directory
@@ -150,25 +200,74 @@ def sweep(
             + "\n"
         )
     if ray_address:
-        return _sweep_ray(ray_address, disc, jobs, say)
+        return _sweep_ray(ray_address, disc, jobs, episodes, eval_seed, str(root), say)
     n = workers or os.cpu_count() or 1
     results = []
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init) as pool:
         for r in pool.map(discover_job, *zip(*disc, strict=True)):
             say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
+        k = len(tasks)
+        for r in pool.map(prefix_job, tasks, [episodes] * k, [eval_seed] * k, [str(root)] * k):
+            state = "cached" if r["skipped"] else "simulated"
+            say(f"nominal prefixes {r['task']}: {r['failures']} failures, {state} -> {r['path']}")
+        jobs = [_with_prefixes(j, root) for j in jobs]
         futures = {pool.submit(run_job, j): j for j in jobs}
-        for k, fut in enumerate(cf.as_completed(futures), 1):
-            j = futures[fut]
-            r = fut.result()
-            results.append(r)
-            say(_line(k, len(jobs), j, r))
+        total = len(jobs) * timesteps
+        finished: set[str] = set()
+
+        def steps() -> int:
+            return sum(
+                timesteps if j.run in finished else _steps_done(Path(j.run), timesteps)
+                for j in jobs
+            )
+
+        bar = Progress("sweep", total, unit="step", initial=steps(), quiet=not show_bar)
+        pending = set(futures)
+        while pending:
+            done, pending = cf.wait(pending, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                j = futures[fut]
+                r = fut.result()
+                finished.add(j.run)
+                results.append(r)
+                say(_line(len(results), len(jobs), j, r))
+            bar.update_to(steps(), f"{len(results)}/{len(jobs)} runs done")
+        bar.close(f"{len(results)}/{len(jobs)} runs done")
     return results
+
+
+def _with_prefixes(job: Job, root: Path) -> Job:
+    return replace(job, prefixes=str(prefixes_dir(root, job.cfg.task, job.episodes, job.eval_seed)))
+
+
+def _steps_done(run: Path, timesteps: int) -> int:
+    """Control steps a run has simulated so far (its last progress row; all when complete)."""
+    from rc_bullet.train import is_complete
+
+    if is_complete(run):
+        return timesteps
+    try:
+        with open(run / "progress.jsonl", "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(fh.tell() - 4096, 0))
+            last = fh.read().decode(errors="replace").strip().splitlines()[-1]
+        return min(int(json.loads(last)["sim_steps"]), timesteps)
+    except (OSError, IndexError, ValueError, KeyError):
+        return 0
 
 
 def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
     c = job.cfg
-    state = "skipped (done)" if r.get("skipped") else f"trained {r['train']['wall_s']:.0f} s"
+    if r.get("skipped"):
+        state = "skipped (done)"
+    else:
+        w = r["train"].get("wall", {})
+        ev = w.get("evaluation_nominal_s", 0) + w.get("evaluation_recovery_s", 0)
+        state = (
+            f"training {w.get('training_s', 0):.0f} s, curve {w.get('curve_s', 0):.0f} s, "
+            f"evaluation {ev:.0f} s"
+        )
     return (
         f"[{k}/{n}] {c.task} {c.method} seed {c.seed}: overall {r['overall_success']:.3f}, "
         f"recovery {r['recovery_success']:.3f}; {state}"
@@ -176,7 +275,13 @@ def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
 
 
 def _sweep_ray(
-    address: str, disc: list[tuple], jobs: list[Job], say: Callable[[str], None]
+    address: str,
+    disc: list[tuple],
+    jobs: list[Job],
+    episodes: int,
+    eval_seed: int,
+    root: str,
+    say: Callable[[str], None],
 ) -> list[dict[str, Any]]:
     try:
         import ray
@@ -184,9 +289,14 @@ def _sweep_ray(
         raise RuntimeError("--ray needs Ray: pip install 'rc_bullet[ray]'") from None
     ray.init(address=address)
     remote_discover = ray.remote(num_cpus=1)(discover_job)
+    remote_prefixes = ray.remote(num_cpus=1)(prefix_job)
     remote_run = ray.remote(num_cpus=1)(run_job)
     for r in ray.get([remote_discover.remote(*d) for d in disc]):
         say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
+    tasks = sorted({d[0] for d in disc})
+    for r in ray.get([remote_prefixes.remote(t, episodes, eval_seed, root) for t in tasks]):
+        say(f"nominal prefixes {r['task']}: {r['failures']} failures -> {r['path']}")
+    jobs = [_with_prefixes(j, Path(root)) for j in jobs]
     pending = {remote_run.remote(j): j for j in jobs}
     results = []
     while pending:
@@ -198,4 +308,14 @@ def _sweep_ray(
     return results
 
 
-__all__ = ["Job", "failures_dir", "plan_jobs", "run_dir", "run_job", "sweep"]
+__all__ = [
+    "Job",
+    "failures_dir",
+    "plan_jobs",
+    "prefix_job",
+    "prefixes_dir",
+    "record_wall_time",
+    "run_dir",
+    "run_job",
+    "sweep",
+]

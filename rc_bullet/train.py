@@ -40,6 +40,7 @@ from rc_bullet.envs import RecoveryEnv
 from rc_bullet.evaluate import MODES, TASK_FILE, Policy, check_run_version, score_records
 from rc_bullet.files import atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
+from rc_bullet.progress import Progress
 from rc_bullet.tasks import TASK_CLASSES
 
 RESULT = "result.json"
@@ -87,8 +88,7 @@ class _Run(BaseCallback):
                     self.real_episodes += 1
                     self.real_successes += bool(info["is_success"])
         if t.pbar is not None:
-            t.pbar.n = min(t.sim_steps, t.cfg.timesteps)
-            t.pbar.refresh()
+            t.pbar.update_to(t.sim_steps)
         if t.sim_steps >= t.next_eval:
             t.score()
         if t.sim_steps >= t.next_checkpoint:
@@ -143,7 +143,9 @@ class Trainer:
         self.curve: list[dict[str, float]] = []
         self.next_eval = 0
         self.next_checkpoint = cfg.checkpoint_every
-        self.pbar: Any = None
+        self.pbar: Progress | None = None
+        self.curve_s = 0.0  # wall time spent scoring the learning curve
+        self.prior_wall = {"training_s": 0.0, "curve_s": 0.0}  # before a resume
         self.start_wall = time.perf_counter()
         self.oracle: OptionClassifiers | None = None
         self.preconditions: Preconditions | None = None
@@ -226,8 +228,10 @@ class Trainer:
 
     def score(self) -> None:
         """One learning-curve point: deterministic recovery success on the test split."""
+        t = time.perf_counter()
         policy = Policy(self.out, self.cfg, self.model, self.vn, self.preconditions)
         rate, steps = score_records(self.eval_env, policy.act, policy.finisher())
+        self.curve_s += time.perf_counter() - t
         self.curve.append({"sim_steps": self.sim_steps, "test_success": rate, "eval_steps": steps})
         write_json(self.out / "curve.json", self.curve)
         self.next_eval = (self.sim_steps // self.cfg.eval_every + 1) * self.cfg.eval_every
@@ -245,6 +249,7 @@ class Trainer:
                 "curve": self.curve,
                 "next_eval": self.next_eval,
                 "resumes": self.resumes,
+                "wall": self.wall(),
             },
         )
         if self.oracle is not None:
@@ -259,6 +264,15 @@ class Trainer:
             os.replace(tmp, old)
         every = self.cfg.checkpoint_every
         self.next_checkpoint = (self.sim_steps // every + 1) * every
+
+    def wall(self) -> dict[str, float]:
+        """Wall time so far (s), all sessions of the run: training (simulation, PPO updates,
+        Lazy RC refits) and learning-curve scoring."""
+        total = time.perf_counter() - self.start_wall
+        return {
+            "training_s": round(self.prior_wall["training_s"] + total - self.curve_s, 1),
+            "curve_s": round(self.prior_wall["curve_s"] + self.curve_s, 1),
+        }
 
     # -- the run -------------------------------------------------------------------------------
 
@@ -279,6 +293,7 @@ class Trainer:
             self.sim_steps = int(state["sim_steps"])
             self.curve = state["curve"]
             self.next_eval = int(state["next_eval"])
+            self.prior_wall = {k: float(v) for k, v in state.get("wall", self.prior_wall).items()}
             self.next_checkpoint = (self.sim_steps // cfg.checkpoint_every + 1) * (
                 cfg.checkpoint_every
             )
@@ -291,14 +306,11 @@ class Trainer:
         write_json(out / "task_config.json", to_dict(self.dataset.task_config))
         write_json(out / TASK_FILE, {"task": cfg.task, "version": TASK_CLASSES[cfg.task].version})
         if self.progress:
-            from tqdm.auto import tqdm
-
-            self.pbar = tqdm(
-                total=cfg.timesteps,
-                initial=self.sim_steps,
-                desc=f"train {cfg.task} {cfg.method} seed {cfg.seed}",
+            self.pbar = Progress(
+                f"train {cfg.task} {cfg.method} seed {cfg.seed}",
+                cfg.timesteps,
                 unit="step",
-                smoothing=0.05,
+                initial=self.sim_steps,
             )
         try:
             if self.sim_steps < cfg.timesteps:
@@ -325,6 +337,7 @@ class Trainer:
             "actions": int(model.num_timesteps),
             "final_test_success": self.curve[-1]["test_success"],
             "wall_s": round(time.perf_counter() - self.start_wall, 1),
+            "wall": self.wall(),
         }
         if self.oracle is not None:
             result["lazy"] = self.oracle.log()

@@ -1,6 +1,7 @@
 """Training, evaluation, report and sweep on tiny budgets (learn a few hundred steps)."""
 
 import json
+import shutil
 from dataclasses import replace
 
 import pytest
@@ -160,3 +161,26 @@ def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path / "run2")]) == 2
     assert "eval_evry" in capsys.readouterr().err
     assert not (tmp_path / "run2").exists()
+
+
+def test_sweep_progress_in_a_log_and_wall_time_split(datasets, tmp_path, capsys):
+    from rc_bullet.sweep import sweep
+
+    root = tmp_path / "sweep"
+    (root / "failures").mkdir(parents=True)
+    shutil.copytree(datasets["shelf"], root / "failures" / "shelf")
+    base = replace(tiny(datasets, "rc"), failures="")
+    lines = []
+    sweep(root, ["shelf"], ["rc"], [0, 1], 256, episodes=3, workers=1, base=base,
+          progress=lines.append, poll_s=0.5)  # fmt: skip
+    err = capsys.readouterr().err
+    assert "\r" not in err  # not a terminal: plain lines, no carriage-return updates
+    bar = [x for x in err.splitlines() if x.startswith("sweep:")]
+    assert bar and bar[-1].startswith("sweep: 512/512 step (100%)") and "ETA" in bar[-1]
+    assert any(x.startswith("nominal prefixes shelf:") for x in lines)
+    assert sum(x.startswith("[") for x in lines) == 2
+    wall = json.loads((root / "shelf" / "rc" / "seed0" / "result.json").read_text())["wall"]
+    assert set(wall) == {"training_s", "curve_s", "evaluation_nominal_s",
+                         "evaluation_recovery_s", "evaluation_prefix_cache"}  # fmt: skip
+    assert wall["evaluation_prefix_cache"] and wall["training_s"] > 0
+    assert len(list((root / "nominal").iterdir())) == 1  # simulated once for both runs

@@ -1,0 +1,220 @@
+"""Shared nominal prefixes: the nominal part of the evaluation episodes, simulated once.
+
+Every run of a task is evaluated on the same fresh episodes (same seed, same count), and the
+nominal plan of an episode does not depend on the policy. So the nominal part is simulated
+once per (task, task version, task config, evaluation seed, episode count) and kept on disk;
+each run's evaluation restores the live failure states from it and simulates only the
+recovery. A cache is a directory, checked like a failure dataset::
+
+    manifest.json        format, the key above, one outcome per episode, SHA-256 of every file
+    failures/0007/       the world snapshot at the failure of episode 7 (scene.json,
+                         state.bullet, python_state.json, snapshot.json)
+
+A cache built under other settings is refused (:class:`PrefixError`), never reused. The
+directory is assembled under a hidden sibling and renamed into place; when two processes build
+the same cache at once, the first rename wins and the other loads it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rc_bullet.config import TaskConfig, to_dict
+from rc_bullet.rollout import outcome_label
+from rc_bullet.scene import SceneSpec
+from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot, read_checked_manifest
+from rc_bullet.skills import run_plan
+from rc_bullet.tasks import TASK_CLASSES, Task, make_task
+
+PREFIX_FORMAT = 1
+
+
+class PrefixError(ValueError):
+    """A nominal-prefix cache is missing, corrupt, or was built under other settings."""
+
+
+@dataclass(frozen=True)
+class Prefix:
+    """The nominal part of one evaluation episode.
+
+    ``outcome`` is "success", the failure type, or "no-goal". A failure also has its noise
+    seed (the generator the recovery's observation noise restarts from) and its snapshot.
+    """
+
+    index: int
+    outcome: str
+    noise_seed: int | None = None
+    snapshot: Path | None = None
+
+    @property
+    def failed(self) -> bool:
+        return self.snapshot is not None
+
+    def load(self) -> tuple[DiskSnapshot, SceneSpec]:
+        if self.snapshot is None:
+            raise PrefixError(f"episode {self.index} did not fail: no state to restore")
+        try:
+            snap = load_snapshot(self.snapshot)
+        except SnapshotError as e:
+            raise PrefixError(str(e)) from None
+        return snap, snap.scene
+
+
+def prefix_key(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -> dict[str, Any]:
+    """What a cache must match to be reused."""
+    return {
+        "task": task_name,
+        "task_version": TASK_CLASSES[task_name].version,
+        "task_config": to_dict(cfg),
+        "seed": seed,
+        "episodes": episodes,
+    }
+
+
+def prefix_dir_name(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -> str:
+    """A directory name that differs whenever the key does (for a cache root)."""
+    key = prefix_key(task_name, cfg, seed, episodes)
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
+    version = key["task_version"]
+    return f"{task_name}-v{version}-seed{seed}-n{episodes}-{digest}"
+
+
+def simulate_prefixes(
+    task: Task, episodes: int, rng_of: Callable[[int], Any]
+) -> Iterator[tuple[int, str, int | None]]:
+    """Run the nominal plan of each episode; yield ``(index, outcome, noise_seed)`` with the
+    task left at the episode's end (at the live failure when it failed). The noise seed is
+    drawn from the episode's generator after the plan, as every evaluation does."""
+    for i in range(episodes):
+        rng = rng_of(i)
+        task.reset(rng)
+        result = run_plan(task)
+        noise_seed = int(rng.integers(2**63)) if result.failure is not None else None
+        yield i, outcome_label(result), noise_seed
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def build_prefixes(
+    path: str | Path,
+    task_name: str,
+    cfg: TaskConfig,
+    seed: int,
+    episodes: int,
+    rng_of: Callable[[int], Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> None:
+    """Simulate the nominal prefixes of ``episodes`` episodes into the cache ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp"))
+    task = make_task(task_name, cfg)
+    try:
+        rows = []
+        for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
+            row: dict[str, Any] = {"outcome": outcome}
+            if noise_seed is not None:
+                rel = f"failures/{i:04d}"
+                task.world.save_to_disk(tmp / rel)
+                row.update(noise_seed=noise_seed, snapshot=rel)
+            rows.append(row)
+            if progress is not None:
+                progress(i + 1, episodes)
+        files = sorted(p for p in tmp.rglob("*") if p.is_file())
+        manifest = {
+            "format_version": PREFIX_FORMAT,
+            **prefix_key(task_name, cfg, seed, episodes),
+            "outcomes": rows,
+            "sha256": {p.relative_to(tmp).as_posix(): _sha256(p) for p in files},
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
+        try:
+            os.replace(tmp, path)
+        except OSError:
+            if not (path / "manifest.json").exists():
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)  # another process built it first
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        task.close()
+
+
+class NominalPrefixes:
+    """A nominal-prefix cache read back from disk, checked against the settings it must match.
+
+    Raises :class:`PrefixError` naming the file that is missing or altered, or the setting that
+    differs.
+    """
+
+    def __init__(
+        self, path: str | Path, task_name: str, cfg: TaskConfig, seed: int, episodes: int
+    ) -> None:
+        self.path = Path(path)
+        meta = read_checked_manifest(
+            self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache"
+        )
+        want = prefix_key(task_name, cfg, seed, episodes)
+        for k, v in want.items():
+            if meta.get(k) != v:
+                raise PrefixError(
+                    f"{self.path}: built for {k}={meta.get(k)!r}, this evaluation needs {v!r}; "
+                    "refusing to reuse it (delete it or give another cache directory)"
+                )
+        rows = meta["outcomes"]
+        if len(rows) != episodes:
+            raise PrefixError(f"{self.path}: {len(rows)} episodes recorded, {episodes} expected")
+        self.prefixes = [
+            Prefix(
+                i,
+                r["outcome"],
+                r.get("noise_seed"),
+                self.path / r["snapshot"] if "snapshot" in r else None,
+            )
+            for i, r in enumerate(rows)
+        ]
+
+    def __len__(self) -> int:
+        return len(self.prefixes)
+
+    def __iter__(self) -> Iterator[Prefix]:
+        return iter(self.prefixes)
+
+
+def nominal_prefixes(
+    path: str | Path,
+    task_name: str,
+    cfg: TaskConfig,
+    seed: int,
+    episodes: int,
+    rng_of: Callable[[int], Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> NominalPrefixes:
+    """The cache at ``path``, simulated first if it does not exist yet."""
+    if not (Path(path) / "manifest.json").exists():
+        build_prefixes(path, task_name, cfg, seed, episodes, rng_of, progress)
+    return NominalPrefixes(path, task_name, cfg, seed, episodes)
+
+
+__all__ = [
+    "PREFIX_FORMAT",
+    "NominalPrefixes",
+    "Prefix",
+    "PrefixError",
+    "build_prefixes",
+    "nominal_prefixes",
+    "prefix_dir_name",
+    "prefix_key",
+    "simulate_prefixes",
+]

@@ -1,0 +1,62 @@
+"""Shared nominal prefixes: the cached evaluation is the uncached one, and a cache from other
+settings is refused."""
+
+import json
+
+import pytest
+
+from rc_bullet.config import PPOConfig, TaskConfig, TrainConfig
+from rc_bullet.evaluate import evaluate
+from rc_bullet.prefixes import NominalPrefixes, PrefixError, prefix_dir_name
+from rc_bullet.train import train
+
+TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
+
+
+@pytest.fixture(scope="module")
+def run(datasets, tmp_path_factory):
+    out = tmp_path_factory.mktemp("prefix_run") / "rc"
+    cfg = TrainConfig(
+        task="shelf", method="rc", failures=str(datasets["shelf"]), timesteps=256,
+        eval_every=10_000, checkpoint_every=10_000, ppo=TINY,
+    )  # fmt: skip
+    train(cfg, out, progress=False)
+    return out
+
+
+def test_cached_and_uncached_evaluations_are_identical(run, tmp_path):
+    cache = tmp_path / "prefixes"
+    plain = evaluate("shelf", [run], 6, seed=3, save=False)
+    built = evaluate("shelf", [run], 6, seed=3, save=False, prefixes=cache)
+    reused = evaluate("shelf", [run], 6, seed=3, save=False, prefixes=cache)
+    assert plain["failures"] >= 1  # otherwise there is no recovery to compare
+    for res in (built, reused):
+        assert res["nominal_success"] == plain["nominal_success"]
+        assert res["failures"] == plain["failures"]
+        # per failure: the same episode, type, outcome, control steps and actions
+        assert res["runs"][0]["failures_detail"] == plain["runs"][0]["failures_detail"]
+    assert reused["runs"][0]["wall_s"]["prefix_cache"]
+    manifest = json.loads((cache / "manifest.json").read_text())
+    assert len(manifest["outcomes"]) == 6 and manifest["seed"] == 3
+
+
+def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
+    cache = tmp_path / "prefixes"
+    evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
+    with pytest.raises(PrefixError, match="seed"):
+        evaluate("shelf", [run], 4, seed=4, save=False, prefixes=cache)
+    with pytest.raises(PrefixError, match="episodes"):
+        evaluate("shelf", [run], 5, seed=3, save=False, prefixes=cache)
+    with pytest.raises(PrefixError, match="task"):
+        NominalPrefixes(cache, "pick-place", TaskConfig(), 3, 4)
+    bullet = next(cache.glob("failures/*/state.bullet"))
+    bullet.write_bytes(bullet.read_bytes()[:-7])
+    with pytest.raises(PrefixError, match="checksum"):
+        evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
+
+
+def test_cache_names_differ_with_the_settings():
+    a = prefix_dir_name("shelf", TaskConfig(), 1, 200)
+    assert a != prefix_dir_name("shelf", TaskConfig(), 2, 200)
+    assert a != prefix_dir_name("shelf", TaskConfig(), 1, 100)
+    assert a != prefix_dir_name("pick-place", TaskConfig(), 1, 200)
