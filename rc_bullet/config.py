@@ -512,6 +512,10 @@ class TrainConfig:
     policy is scored on the failure dataset's held-out ``test`` split (a learning-curve
     point; not counted in ``timesteps``); every ``checkpoint_every`` a resumable checkpoint is
     written. ``torch_threads`` keeps one run on one core, so parallel runs do not compete.
+    ``max_worlds`` is how many failure scenes each env keeps built (about 30 MB each): a
+    reset into a kept scene is a state restore (~5 ms), any other rebuilds the world (~35
+    ms). It changes speed and memory only, never the results (restores are bit-exact), so a
+    run may be resumed with another value.
     """
 
     task: TaskName = "shelf"
@@ -522,7 +526,7 @@ class TrainConfig:
     eval_every: int = 20_000
     checkpoint_every: int = 50_000
     torch_threads: int = 1
-    max_worlds: int = 8
+    max_worlds: int = 48
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
     lazy: LazyConfig = LazyConfig()

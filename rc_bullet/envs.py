@@ -246,7 +246,7 @@ class RecoveryEnv(gym.Env):
         split: str = "train",
         mode: Mode = "rc",
         cfg: EnvConfig | None = None,
-        max_worlds: int = 8,
+        max_worlds: int = 48,
         oracle: OptionOracle | None = None,
         reward_model: StateValue | None = None,
         render_mode: str | None = None,

@@ -44,6 +44,8 @@ from rc_bullet.progress import Progress
 from rc_bullet.tasks import TASK_CLASSES
 
 RESULT = "result.json"
+# TrainConfig fields a resume may change: the budget, and what affects speed only
+RESUMABLE_CHANGES = ("timesteps", "max_worlds")
 
 
 def is_complete(run: str | Path) -> bool:
@@ -368,7 +370,8 @@ def train(
             changed = [
                 f.name
                 for f in dataclasses.fields(cfg)
-                if getattr(saved, f.name) != getattr(cfg, f.name) and f.name != "timesteps"
+                if getattr(saved, f.name) != getattr(cfg, f.name)
+                and f.name not in RESUMABLE_CHANGES
             ]
             if changed:
                 raise ValueError(f"{out}: resume with a different config ({changed})")

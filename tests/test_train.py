@@ -52,6 +52,23 @@ def test_same_seed_same_run(datasets, tmp_path):
     assert rows("a") == rows("b")
 
 
+def test_kept_worlds_change_speed_not_results(datasets, tmp_path):
+    # every reset rebuilds the world (1 kept) or restores into a kept one (48): same run
+    for n in (1, 48):
+        train(tiny(datasets, "rlr", timesteps=400, max_worlds=n), tmp_path / f"w{n}",
+              progress=False)  # fmt: skip
+
+    def rows(run):
+        lines = (tmp_path / run / "progress.jsonl").read_text().splitlines()
+        return [{k: v for k, v in json.loads(x).items() if k != "wall_s"} for x in lines]
+
+    assert len(rows("w1")) >= 3 and rows("w1") == rows("w48")
+    # and a run may be resumed with another value
+    again = train(tiny(datasets, "rlr", timesteps=600, max_worlds=8), tmp_path / "w1",
+                  resume=True, progress=False)  # fmt: skip
+    assert again["sim_steps"] >= 600
+
+
 def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
     run = tmp_path / "r"
     first = train(tiny(datasets, "lazy-rc"), run, progress=False)
