@@ -372,6 +372,11 @@ def train(
                 for f in dataclasses.fields(cfg)
                 if getattr(saved, f.name) != getattr(cfg, f.name)
                 and f.name not in RESUMABLE_CHANGES
+                # the same dataset named from another working directory
+                and not (
+                    f.name == "failures"
+                    and Path(saved.failures).resolve() == Path(cfg.failures).resolve()
+                )
             ]
             if changed:
                 raise ValueError(f"{out}: resume with a different config ({changed})")

@@ -76,7 +76,10 @@ def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
         train(tiny(datasets, "lazy-rc"), run, progress=False)
     with pytest.raises(ValueError, match="different config"):
         train(tiny(datasets, "lazy-rc", seed=3), run, resume=True, progress=False)
-    again = train(tiny(datasets, "lazy-rc", timesteps=600), run, resume=True, progress=False)
+    # the same dataset named by another path is the same config
+    same = tiny(datasets, "lazy-rc", timesteps=600, failures=str(datasets["shelf"]) + "/.")
+    assert same.failures != tiny(datasets, "lazy-rc").failures
+    again = train(same, run, resume=True, progress=False)
     assert again["sim_steps"] >= 600 > first["sim_steps"]
     assert json.loads((run / "checkpoint" / "state.json").read_text())["resumes"] == 1
 
