@@ -297,6 +297,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from rc_bullet.export import export_policy
+
+    meta = export_policy(args.run, args.out)
+    _emit(
+        args,
+        {"out": str(args.out), **meta},
+        (
+            f"exported {meta['method']} for {meta['task']} v{meta['task_version']} "
+            f"({len(meta['action_names'])} actions, {sum(f[1] for f in meta['observation_fields'])}"
+            f" observation entries) -> {args.out}; load it with rc_bullet.runtime.Recoverer"
+        ),
+    )
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from rc_bullet.report import write_report
 
@@ -382,6 +398,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
+    x = sub.add_parser("export", help="a trained run as plain arrays for rc_bullet.runtime")
+    x.add_argument("run", type=Path, help="a complete run directory (rc, lazy-rc or rlr)")
+    x.add_argument("--out", type=Path, required=True, help="the export file (.npz)")
+    x.add_argument("--json", action="store_true", help="print one JSON object")
+    x.set_defaults(func=cmd_export)
     e = sub.add_parser("evaluate", help="Nom + recovery success on fresh random episodes")
     e.add_argument("--task", choices=TASKS, required=True)
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")

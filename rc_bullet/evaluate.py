@@ -162,9 +162,12 @@ def evaluate(
     Returns ``{"task", "episodes", "seed", "nominal_success", "overall_success",
     "recovery_success", "ci95", "runs": [...]}``: overall and recovery success are means over
     the runs, ``ci95`` their Student-t interval (one run: the Wilson interval over episodes).
-    With ``save`` each run gets ``RUN/eval.json``. With ``prefixes`` (a directory) the nominal
-    part of the episodes comes from that cache (:mod:`rc_bullet.prefixes`), simulated into it
-    first if it is not there; the outcomes are the same either way.
+    With ``save`` each run gets ``RUN/eval.json`` (what reports read), unless that file holds
+    an evaluation with other episodes or seed: then it is kept and this one goes to
+    ``RUN/eval-n<episodes>-seed<seed>.json``, so no result is overwritten by another. With
+    ``prefixes`` (a directory) the nominal part of the episodes comes from that cache
+    (:mod:`rc_bullet.prefixes`), simulated into it first if it is not there; the outcomes are
+    the same either way.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -247,7 +250,7 @@ def evaluate(
         per_run.append(entry)
         if save:
             write_json(
-                p.run / "eval.json",
+                eval_file(p.run, episodes, seed),
                 {
                     "task": task_name,
                     "episodes": episodes,
@@ -277,6 +280,18 @@ def evaluate(
         "failures": failed,
         "runs": per_run,
     }
+
+
+def eval_file(run: Path, episodes: int, seed: int) -> Path:
+    """Where an evaluation of ``run`` with these settings is written (see :func:`evaluate`)."""
+    main = run / "eval.json"
+    try:
+        old = json.loads(main.read_text())
+    except (OSError, ValueError):
+        return main
+    if old.get("episodes") == episodes and old.get("seed") == seed:
+        return main
+    return run / f"eval-n{episodes}-seed{seed}.json"
 
 
 _State = Callable[[], tuple[Any, SceneSpec]]

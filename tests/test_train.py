@@ -117,6 +117,9 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert res["overall_success"] >= res["nominal_success"]
     assert res["ci95"][0] <= res["overall_success"] <= res["ci95"][1]
     assert json.loads((runs[0] / "eval.json").read_text())["episodes"] == 4
+    evaluate("shelf", runs[:1], 3, seed=5)  # other settings: eval.json is kept
+    assert json.loads((runs[0] / "eval.json").read_text())["episodes"] == 4
+    assert json.loads((runs[0] / "eval-n3-seed5.json").read_text())["episodes"] == 3
     assert main(["evaluate", "--task", "shelf", "--policy", str(runs[2]), "--episodes", "4",
                  "--seed", "5", "--json", "--quiet"]) == 0  # fmt: skip
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -1,0 +1,114 @@
+"""The runtime: an exported policy runs with NumPy only and reproduces the evaluation."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rc_bullet.config import PPOConfig, TrainConfig
+from rc_bullet.evaluate import evaluate
+from rc_bullet.export import export_policy
+from rc_bullet.runtime import ExportError, Recoverer
+from rc_bullet.train import train
+
+TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(datasets, root, method):
+    out = root / method
+    cfg = TrainConfig(
+        task="shelf", method=method, failures=str(datasets["shelf"]), timesteps=256,
+        eval_every=10_000, checkpoint_every=10_000, ppo=TINY,
+    )  # fmt: skip
+    train(cfg, out, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def exported(datasets, tmp_path_factory):
+    root = tmp_path_factory.mktemp("runtime")
+    run = _run(datasets, root, "rc")
+    export_policy(run, root / "rc.npz")
+    return run, root / "rc.npz"
+
+
+def _deploy_module():
+    spec = importlib.util.spec_from_file_location("deploy_loop", ROOT / "tools" / "deploy_loop.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_deploy_loop_reproduces_evaluate(exported):
+    run, npz = exported
+    ev = evaluate("shelf", [run], 6, seed=3, save=False)
+    dep = _deploy_module().deploy(str(npz), 6, 3)
+    assert ev["failures"] >= 1
+    assert dep["failures_detail"] == ev["runs"][0]["failures_detail"]
+    assert dep["overall_success"] == ev["overall_success"]
+
+
+def test_the_runtime_imports_no_simulator_and_no_sb3(exported):
+    _, npz = exported
+    code = (
+        "import sys, numpy as np; from rc_bullet.runtime import Recoverer; "
+        f"r = Recoverer.load({str(npz)!r}); a = r.act(np.zeros(r.obs_size)); "
+        "print(a.name, sorted(m for m in ('pybullet', 'stable_baselines3', 'torch', "
+        "'pinocchio', 'lightgbm') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().endswith("[]"), out.stdout
+
+
+def test_recoverer_api_and_bad_observations(exported):
+    _, npz = exported
+    rec = Recoverer.load(npz, task="shelf")
+    assert rec.option_names == ("Pick", "Move", "Place")
+    assert [f[0] for f in rec.observation_fields][-1] == "actions"
+    assert rec.action(14).name == "option Place" and rec.action(14).terminal
+    up = rec.action(0)
+    assert up.kind == "primitive" and np.allclose(up.translation, [0.02, 0, 0])
+    assert up.duration_s == pytest.approx(0.5)
+    with pytest.raises(ValueError, match=f"expected {rec.obs_size}"):
+        rec.act(np.zeros(rec.obs_size + 1))
+    obs = np.zeros(rec.obs_size)
+    obs[-1] = np.nan
+    with pytest.raises(ValueError, match="'actions' is not finite"):
+        rec.act(obs)
+    rec.reset()
+    for _ in range(rec.max_primitives):
+        rec.action(0)
+    with pytest.raises(RuntimeError, match="primitives"):
+        rec.act(np.zeros(rec.obs_size))
+
+
+def test_tampered_truncated_and_other_version_exports_are_refused(exported, tmp_path):
+    _, npz = exported
+    data = npz.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ExportError, match="not a readable export"):
+        Recoverer.load(tmp_path / "cut.npz")
+    with np.load(npz) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["action_b"] = arrays["action_b"] + 1.0
+    np.savez(tmp_path / "edit.npz", **arrays)
+    with pytest.raises(ExportError, match="checksum"):
+        Recoverer.load(tmp_path / "edit.npz")
+    meta = json.loads(str(arrays["meta_json"]))
+    v = meta["task_version"]
+    with pytest.raises(ExportError, match=f"shelf version {v}, this needs version {v + 1}"):
+        Recoverer.load(npz, task="shelf", task_version=v + 1)
+    with pytest.raises(ExportError, match="not 'pick-place'"):
+        Recoverer.load(npz, task="pick-place")
+
+
+def test_pp_is_not_exported(datasets, tmp_path):
+    run = _run(datasets, tmp_path, "pp")
+    with pytest.raises(ValueError, match="PP cannot be exported"):
+        export_policy(run, tmp_path / "pp.npz")
+    assert not (tmp_path / "pp.npz").exists()
