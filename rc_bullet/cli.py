@@ -196,16 +196,55 @@ def cmd_failures_verify(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from rc_bullet.tasks import make_task
-    from rc_bullet.video import record_episode, write_png, write_video
+    from rc_bullet.video import (
+        contact_sheet,
+        record_episode,
+        record_recovery,
+        write_png,
+        write_video,
+    )
 
-    with make_task(args.task, _task_config(args)) as task:
-        frames, outcome = record_episode(task, args.seed, args.episode, every=args.every)
-    if args.out.suffix.lower() == ".png":
-        write_png(frames[len(frames) // 2], args.out)  # mid-episode: the robot at work
+    png = args.out.suffix.lower() == ".png"
+    if args.policy is None:
+        with make_task(args.task, _task_config(args)) as task:
+            frames, outcome = record_episode(task, args.seed, args.episode, every=args.every)
+        if png:
+            write_png(frames[len(frames) // 2], args.out)  # mid-episode: the robot at work
+        else:
+            write_video(frames, args.out)
+        print(
+            f"{args.task} seed {args.seed} episode {args.episode}: {outcome}; "
+            f"{len(frames)} frames -> {args.out}"
+        )
+        return 0
+    from rc_bullet.evaluate import eval_rng, load_policy, task_config_of
+
+    policy = load_policy(args.policy)
+    if policy.cfg.task != args.task:
+        raise ValueError(f"{args.policy} was trained on {policy.cfg.task!r}, not {args.task!r}")
+    with make_task(args.task, task_config_of(policy)) as task:
+        frames, summary = record_recovery(
+            task,
+            eval_rng(args.seed, args.episode),
+            policy.act,
+            policy.mode,
+            policy.cfg.env,
+            policy.finisher(),
+            every=args.every,
+        )
+    if png:
+        write_png(contact_sheet(frames), args.out)
     else:
         write_video(frames, args.out)
+    rec = summary["recovered"]
+    what = (
+        f"nominal {summary['nominal']}"
+        if rec is None
+        else f"{summary['nominal']}, then {', '.join(summary['actions'])}: "
+        + ("recovered" if rec else "not recovered")
+    )
     print(
-        f"{args.task} seed {args.seed} episode {args.episode}: {outcome}; "
+        f"{args.task} evaluation seed {args.seed} episode {args.episode}: {what}; "
         f"{len(frames)} frames -> {args.out}"
     )
     return 0
@@ -378,9 +417,18 @@ def build_parser() -> argparse.ArgumentParser:
     fv.add_argument("--json", action="store_true", help="print one JSON object")
     fv.set_defaults(func=cmd_failures_verify)
 
-    r = sub.add_parser("render", help="render a nominal episode headless (.gif, .mp4, .png)")
+    r = sub.add_parser(
+        "render", help="render a nominal or recovery episode headless (.gif, .mp4, .png)"
+    )
     task_args(r)
     r.add_argument("--out", type=Path, required=True)
+    r.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        help="a run: render evaluation episode --episode of --seed (as rc-bullet evaluate "
+        "draws it) with this policy recovering from its failure; .png gives a contact sheet",
+    )
     r.add_argument("--episode", type=int, default=0, help="episode index within the seed")
     r.add_argument("--every", type=int, default=2, help="control steps per frame")
     r.set_defaults(func=cmd_render)
