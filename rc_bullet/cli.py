@@ -300,13 +300,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         args.seed,
         lambda i, _: show(i),
         prefixes=args.prefixes,
+        target_object=args.object,
     )
     if args.json:
         print(json.dumps(res))
     else:
         lo, hi = res["ci95"]
+        what = f"{args.task} ({args.object})" if args.object else args.task
         print(
-            f"{args.task}: nominal {res['nominal_success']:.1%}, overall "
+            f"{what}: nominal {res['nominal_success']:.1%}, overall "
             f"{res['overall_success']:.1%} [{lo:.1%}, {hi:.1%}], recovery "
             f"{res['recovery_success']:.1%} of {res['failures']} failures, "
             f"{args.episodes} episodes (seed {args.seed})"
@@ -456,6 +458,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
     e.add_argument("--episodes", type=int, required=True)
     e.add_argument("--seed", type=int, required=True)
+    e.add_argument(
+        "--object",
+        default=None,
+        help="shelf tasks: evaluate with this target object instead of the trained one "
+        "(box, can, bottle)",
+    )
     e.add_argument(
         "--prefixes",
         type=Path,

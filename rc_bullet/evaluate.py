@@ -8,9 +8,11 @@ failure whatever the seeds.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
+import typing
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +24,7 @@ from scipy import stats
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml
+from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig, from_dict, load_yaml
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
 from rc_bullet.files import write_json
@@ -156,6 +158,7 @@ def evaluate(
     progress: Callable[[int, int], None] | None = None,
     save: bool = True,
     prefixes: str | Path | None = None,
+    target_object: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate the policies of ``runs`` on the same ``episodes`` fresh episodes.
 
@@ -167,7 +170,10 @@ def evaluate(
     ``RUN/eval-n<episodes>-seed<seed>.json``, so no result is overwritten by another. With
     ``prefixes`` (a directory) the nominal part of the episodes comes from that cache
     (:mod:`rc_bullet.prefixes`), simulated into it first if it is not there; the outcomes are
-    the same either way.
+    the same either way. ``target_object`` ("box", "can", "bottle"; shelf tasks) swaps the
+    object the policies were trained on for another (the observation layout is the same; the
+    nominal skills read the object's size from the scene); the result then has ``"object"``
+    and ``eval.json`` is not written (the run's own evaluation stays what reports read).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -179,6 +185,9 @@ def evaluate(
     if any(c != configs[0] for c in configs):
         raise ValueError("the runs were trained under different task configurations")
     cfg = configs[0] if configs else TaskConfig()
+    if target_object is not None:
+        cfg = with_target_object(task_name, cfg, target_object)
+        save = False
     start = time.perf_counter()
 
     def rng_of(i: int) -> np.random.Generator:
@@ -271,6 +280,7 @@ def evaluate(
         lo, hi = wilson(nominal, episodes)
     return {
         "task": task_name,
+        **({"object": target_object} if target_object is not None else {}),
         "episodes": episodes,
         "seed": seed,
         "nominal_success": nominal / episodes,
@@ -280,6 +290,24 @@ def evaluate(
         "failures": failed,
         "runs": per_run,
     }
+
+
+TARGET_OBJECTS: tuple[str, ...] = typing.get_args(
+    typing.get_type_hints(SceneConfig)["target_shape"]
+)
+
+
+def with_target_object(task_name: str, cfg: TaskConfig, target_object: str) -> TaskConfig:
+    """``cfg`` with the shelf task's target swapped for ``target_object``."""
+    if target_object not in TARGET_OBJECTS:
+        raise ValueError(
+            f"unknown object {target_object!r}; known objects: {', '.join(TARGET_OBJECTS)}"
+        )
+    if TASK_CLASSES[task_name].layout not in ("shelf", "cluttered-shelf"):
+        raise ValueError(f"--object applies to the shelf tasks, not {task_name!r}")
+    return dataclasses.replace(
+        cfg, scene=dataclasses.replace(cfg.scene, target_shape=target_object)
+    )
 
 
 def eval_file(run: Path, episodes: int, seed: int) -> Path:

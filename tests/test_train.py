@@ -207,3 +207,18 @@ def test_sweep_progress_in_a_log_and_wall_time_split(datasets, tmp_path, capsys)
                          "evaluation_recovery_s", "evaluation_prefix_cache"}  # fmt: skip
     assert wall["evaluation_prefix_cache"] and wall["training_s"] > 0
     assert len(list((root / "nominal").iterdir())) == 1  # simulated once for both runs
+
+
+def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
+    run = tmp_path / "rc"
+    train(tiny(datasets, "rc"), run, progress=False)
+    res = evaluate("shelf", [run], 3, seed=2, target_object="can")
+    assert res["object"] == "can" and 0.0 <= res["overall_success"] <= 1.0
+    assert not (run / "eval.json").exists()  # the run's own evaluation is not replaced
+    argv = ["evaluate", "--task", "shelf", "--policy", str(run), "--episodes", "2", "--seed",
+            "2", "--object", "mug"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("unknown object 'mug'; known objects: box, can, bottle")
+    with pytest.raises(ValueError, match="shelf tasks"):
+        evaluate("pick-place", [], 1, seed=0, target_object="can")
