@@ -12,7 +12,6 @@ from pathlib import Path
 
 from rc_bullet.config import (
     METHODS,
-    TASKS,
     ConfigError,
     SceneConfig,
     TaskConfig,
@@ -20,6 +19,7 @@ from rc_bullet.config import (
     from_dict,
     load_yaml,
 )
+from rc_bullet.registration import task_names
 from rc_bullet.scene import LAYOUTS, SceneError
 
 
@@ -393,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_scenes)
 
     def task_args(q: argparse.ArgumentParser) -> None:
-        q.add_argument("--task", choices=TASKS, required=True)
+        q.add_argument("--task", choices=task_names(), required=True)
         q.add_argument("--seed", type=int, required=True)
         q.add_argument("--config", type=Path, default=None, help="YAML file of TaskConfig keys")
 
@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_render)
 
     t = sub.add_parser("train", help="train a recovery policy (PPO): rc, lazy-rc, pp, rlr")
-    t.add_argument("--task", choices=TASKS, default=None)
+    t.add_argument("--task", choices=task_names(), default=None)
     t.add_argument("--method", choices=METHODS, default=None)
     t.add_argument("--failures", type=Path, default=None, help="failure dataset directory")
     t.add_argument("--timesteps", type=int, default=None, help="simulated control steps")
@@ -454,7 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--json", action="store_true", help="print one JSON object")
     x.set_defaults(func=cmd_export)
     e = sub.add_parser("evaluate", help="Nom + recovery success on fresh random episodes")
-    e.add_argument("--task", choices=TASKS, required=True)
+    e.add_argument("--task", choices=task_names(), required=True)
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
     e.add_argument("--episodes", type=int, required=True)
     e.add_argument("--seed", type=int, required=True)
@@ -474,7 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=cmd_evaluate)
 
     sw = sub.add_parser("sweep", help="train and evaluate the tasks x methods x seeds matrix")
-    sw.add_argument("--tasks", choices=TASKS, nargs="+", required=True)
+    sw.add_argument("--tasks", choices=task_names(), nargs="+", required=True)
     sw.add_argument("--methods", choices=METHODS, nargs="+", required=True)
     sw.add_argument("--seeds", type=int, nargs="+", required=True)
     sw.add_argument("--timesteps", type=int, required=True, help="control steps per run")

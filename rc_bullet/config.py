@@ -54,6 +54,10 @@ def _convert(value: Any, hint: Any, where: str) -> Any:
             except ConfigError as e:
                 errors.append(str(e))
         raise ConfigError("; ".join(errors))
+    if origin is dict:
+        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+            raise ConfigError(f"{where}: expected a mapping with string keys, got {value!r}")
+        return dict(value)
     if origin is typing.Literal:
         if value not in typing.get_args(hint):
             raise ConfigError(f"{where}: {value!r} is not one of {list(typing.get_args(hint))}")
@@ -329,8 +333,7 @@ class SceneConfig:
                 raise ConfigError(f"SceneConfig.{f.name}: low {v[0]} > high {v[1]}")
 
 
-TaskName = typing.Literal["pick-place", "shelf", "cluttered-shelf"]
-TASKS: tuple[str, ...] = typing.get_args(TaskName)
+TaskName = str  # a registered task (rc_bullet.registration.task_names()), checked on use
 
 
 @dataclasses.dataclass(frozen=True)
@@ -393,7 +396,8 @@ class TaskConfig:
     (shelf tasks; the paper's 0 / 1 / 2 cm), resampled every ``noise_period`` control steps
     (20 = once a second at 20 Hz). ``obs_yaw_noise_std`` (rad) is the Gaussian noise on the
     observed target yaw, resampled with it. ``None`` takes the task's default (pick-place: no
-    position noise, a yaw error; shelves: no yaw error).
+    position noise, a yaw error; shelves: no yaw error). ``params`` are the task's own
+    parameters, checked by its ``Task.Params`` dataclass (unknown keys are errors there).
     """
 
     scene: SceneConfig = SceneConfig()
@@ -405,6 +409,7 @@ class TaskConfig:
     obs_noise_std: tuple[float, float, float] | None = None
     obs_yaw_noise_std: float | None = None
     noise_period: int = 20
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _positive(self, "noise_period")
@@ -534,5 +539,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         _positive(self, "timesteps", "eval_every", "checkpoint_every", "torch_threads")
         _positive(self, "max_worlds")
+        from rc_bullet.registration import task_names
+
+        if self.task not in task_names():
+            raise ConfigError(f"TrainConfig.task: {self.task!r} is not one of {list(task_names())}")
         if self.seed < 0:
             raise ConfigError(f"TrainConfig.seed must be >= 0, got {self.seed}")

@@ -335,9 +335,7 @@ class RecoveryEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from rc_bullet.video import CAMERAS
-
-        return self.task.world.render(CAMERAS[self.task.name])
+        return self.task.world.render(self.task.camera)
 
     def close(self) -> None:
         self.task.close()

@@ -26,9 +26,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rc_bullet.config import METHODS, TASKS
+from rc_bullet.config import METHODS
 from rc_bullet.evaluate import mean_ci, wilson
 from rc_bullet.files import atomic_write
+from rc_bullet.registration import task_names
 
 LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
 COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3"}
@@ -45,7 +46,7 @@ def collect(root: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
     """{task: {method: [run, ...]}} of every run directory with a complete training."""
     root = Path(root)
     found: dict[str, dict[str, list[dict[str, Any]]]] = {}
-    for task in TASKS:
+    for task in task_names():
         for method in METHODS:
             for run in sorted((root / task / method).glob("seed*")):
                 result = _read_json(run / "result.json")

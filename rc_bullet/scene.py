@@ -30,7 +30,8 @@ from rc_bullet.config import ConfigError, SceneConfig, from_dict, to_dict
 from rc_bullet.types import Pose, rpy_to_matrix
 
 FORMAT_VERSION = 1
-Layout = Literal["shelf", "cluttered-shelf", "pick-place"]
+# the layouts sample_scene draws; a task of its own may build scenes of another layout name
+Layout = str
 LAYOUTS: tuple[str, ...] = ("shelf", "cluttered-shelf", "pick-place")
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
@@ -283,10 +284,11 @@ class SceneSpec:
             body = {k: v for k, v in item.items() if k != "type"}
             return from_dict(kinds[item["type"]], body, where)
 
-        if not isinstance(data["name"], str) or data["layout"] not in LAYOUTS:
+        layout = data["layout"]
+        if not isinstance(data["name"], str) or not (isinstance(layout, str) and layout):
             raise SceneError(
-                f"scene spec: name must be a string and layout one of {list(LAYOUTS)}, got "
-                f"{data['name']!r}, {data['layout']!r}"
+                f"scene spec: name and layout must be strings (a layout like "
+                f"{list(LAYOUTS)}), got {data['name']!r}, {layout!r}"
             )
         if not isinstance(data["fixtures"], list) or not isinstance(data["objects"], list):
             raise SceneError("scene spec: fixtures and objects must be lists")

@@ -25,19 +25,13 @@ from rc_bullet.sim import Camera
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import Task
 
-CAMERAS = {
-    "pick-place": Camera(target=(0.5, 0.0, 0.1), distance=1.3, yaw=-70.0, pitch=-35.0),
-    "shelf": Camera(target=(0.8, 0.05, 0.1), distance=1.2, yaw=-140.0, pitch=-28.0),
-    "cluttered-shelf": Camera(target=(0.8, 0.05, 0.1), distance=1.2, yaw=-140.0, pitch=-28.0),
-}
-
 
 def record_episode(
     task: Task, seed: int, episode: int = 0, every: int = 2, size: tuple[int, int] = (400, 300)
 ) -> tuple[list[np.ndarray], str]:
     """Frames (RGB uint8) of nominal episode ``episode`` of seed ``seed``, one every ``every``
     control steps, and its outcome label ("success", a failure type or "no-goal")."""
-    cam = CAMERAS[task.name]
+    cam = task.camera
     cam = Camera(cam.target, cam.distance, cam.yaw, cam.pitch, cam.fov, size[0], size[1])
     frames: list[np.ndarray] = []
 
@@ -92,7 +86,7 @@ def record_recovery(
     nominal plan, the failure the detector reports, then the policy ``act`` (observation ->
     action index of the ``mode`` MDP) to the end, each frame labelled. Returns the frames and
     ``{"nominal": outcome, "actions": [names], "recovered": bool | None}``."""
-    cam = CAMERAS[task.name]
+    cam = task.camera
     cam = Camera(cam.target, cam.distance, cam.yaw, cam.pitch, cam.fov, size[0], size[1])
     frames: list[np.ndarray] = []
     label = {"text": "", "kind": "nominal"}
@@ -211,7 +205,6 @@ def write_png(frame: np.ndarray, out: str | Path) -> Path:
 
 
 __all__ = [
-    "CAMERAS",
     "annotate",
     "contact_sheet",
     "record_episode",

@@ -18,11 +18,13 @@ def cluttered_scene() -> SceneSpec:
 def datasets(tmp_path_factory) -> dict:
     """A tiny failure dataset per task."""
     from rc_bullet.discovery import discover
+    from rc_bullet.registration import task_names
 
     root = tmp_path_factory.mktemp("failures")
-    sizes = {"shelf": 6, "cluttered-shelf": 3, "pick-place": 3}
+    sizes = {"shelf": 6}  # every other registered task: 3
     out = {}
-    for task, n in sizes.items():
+    for task in task_names():
+        n = sizes.get(task, 3)
         discover(task, n, 0, root / task, max_runs=200)
         out[task] = root / task
     return out

@@ -5,11 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rc_bullet.config import TASKS, SceneConfig, TaskConfig
+from rc_bullet.config import ConfigError, SceneConfig, TaskConfig
+from rc_bullet.registration import task_names
 from rc_bullet.rollout import episode_rng
 from rc_bullet.sim import max_state_difference, physics_state
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan, run_skill
-from rc_bullet.tasks import make_task
+from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose
 
 NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
@@ -19,7 +20,7 @@ UNPERTURBED = TaskConfig(
 )
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", task_names())
 def test_reset_is_deterministic_per_seed(name):
     with make_task(name) as a, make_task(name) as b:
         obs_a = a.reset(episode_rng(5, 0))
@@ -33,10 +34,10 @@ def test_reset_is_deterministic_per_seed(name):
         np.testing.assert_array_equal(b.reset(episode_rng(5, 0)), obs_a)
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", task_names())
 def test_each_skill_reaches_its_subgoal_unperturbed(name):
     # seed 1: a start away from the bin walls (pick-place); no observation noise anywhere
-    with make_task(name, UNPERTURBED) as task:
+    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
         task.reset(episode_rng(1, 0))
         for skill in task.plan():
             out = run_skill(task, skill)
@@ -45,9 +46,9 @@ def test_each_skill_reaches_its_subgoal_unperturbed(name):
         assert task.goal_reached() and task.failure is None
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", task_names())
 def test_plan_suffixes_run_from_any_state(name):
-    with make_task(name, UNPERTURBED) as task:
+    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
         task.reset(episode_rng(1, 0))
         first = run_skill(task, task.plan()[0])
         assert first.status == "done"
@@ -92,9 +93,9 @@ def test_detector_reports_a_grasp_on_nothing_once():
         assert all(task.control_step() is None for _ in range(10))
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", task_names())
 def test_clean_run_raises_no_failure(name):
-    with make_task(name, UNPERTURBED) as task:
+    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
         task.reset(episode_rng(1, 0))
         result = run_plan(task)
         assert result.success and result.failure is None
@@ -143,7 +144,11 @@ def test_task_defaults_and_config_override():
     with make_task("shelf", TaskConfig(detector=det)) as t:
         assert t.cfg.detector.force_threshold == 12.0
     with pytest.raises(ValueError, match="unknown task"):
-        make_task("stack")
+        make_task("stacks")
+    with pytest.raises(ConfigError, match="takes no params"):
+        make_task("shelf", TaskConfig(params={"base_height": [0.1, 0.1]}))
+    with pytest.raises(ConfigError, match="base_hieght"):
+        make_task("stack", TaskConfig(params={"base_hieght": [0.1, 0.1]}))
 
 
 def test_primitives_move_in_the_end_effector_frame():

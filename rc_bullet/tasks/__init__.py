@@ -1,18 +1,54 @@
-"""The three tasks, by name: ``pick-place``, ``shelf``, ``cluttered-shelf``."""
+"""The tasks by name: those of :mod:`rc_bullet.registration` (``pick-place``, ``shelf``,
+``cluttered-shelf`` and any registered since)."""
 
 from __future__ import annotations
 
-from rc_bullet.config import TASKS, TaskConfig
+import importlib
+from collections.abc import Iterator, Mapping
+
+from rc_bullet.config import TaskConfig
+from rc_bullet.registration import task_entry, task_names
 from rc_bullet.tasks.base import Task
 from rc_bullet.tasks.pick_place import PickPlaceTask
 from rc_bullet.tasks.shelf import ClutteredShelfTask, ShelfTask
 
-TASK_CLASSES: dict[str, type[Task]] = {
-    "pick-place": PickPlaceTask,
-    "shelf": ShelfTask,
-    "cluttered-shelf": ClutteredShelfTask,
-}
-assert tuple(TASK_CLASSES) == TASKS
+
+class _TaskClasses(Mapping[str, type[Task]]):
+    """The registered task classes by name (:mod:`rc_bullet.registration`), each imported on
+    first use and checked against its registry entry."""
+
+    def __init__(self) -> None:
+        self._loaded: dict[str, type[Task]] = {}
+
+    def __getitem__(self, name: str) -> type[Task]:
+        if name not in self._loaded:
+            try:
+                entry = task_entry(name)
+            except ValueError as e:
+                raise KeyError(str(e)) from None
+            module, cls_name = entry.entry_point.split(":")
+            cls = getattr(importlib.import_module(module), cls_name, None)
+            if not (isinstance(cls, type) and issubclass(cls, Task)):
+                raise TypeError(f"task {name!r}: {entry.entry_point} is not a Task subclass")
+            if cls.name != name or cls.version != entry.version:
+                raise ValueError(
+                    f"task {name!r}: {entry.entry_point} has name {cls.name!r} and version "
+                    f"{cls.version}, registered as {name!r} version {entry.version}"
+                )
+            self._loaded[name] = cls
+        return self._loaded[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(task_names())
+
+    def __len__(self) -> int:
+        return len(task_names())
+
+    def __contains__(self, name: object) -> bool:
+        return name in task_names()
+
+
+TASK_CLASSES: Mapping[str, type[Task]] = _TaskClasses()
 
 
 class TaskVersionError(ValueError):
@@ -33,7 +69,7 @@ def check_task_version(task: str, version: int, where: str) -> None:
 
 
 def make_task(name: str, cfg: TaskConfig | None = None, max_worlds: int = 1) -> Task:
-    """The task called ``name`` (one of :data:`rc_bullet.config.TASKS`)."""
+    """The task called ``name`` (a registered one: :func:`rc_bullet.registration.task_names`)."""
     if name not in TASK_CLASSES:
         raise ValueError(f"unknown task {name!r}; choose one of {list(TASK_CLASSES)}")
     return TASK_CLASSES[name](cfg, max_worlds)

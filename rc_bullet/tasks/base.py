@@ -17,12 +17,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from rc_bullet.config import TaskConfig
+from rc_bullet.config import ConfigError, TaskConfig, from_dict
 from rc_bullet.control import ArmController
 from rc_bullet.detect import FailureDetector
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import Layout, SceneSpec, sample_scene
-from rc_bullet.sim import DiskSnapshot, Snapshot, World
+from rc_bullet.sim import Camera, DiskSnapshot, Snapshot, World
 from rc_bullet.skills import Skill
 from rc_bullet.types import FailureEvent, Pose
 
@@ -57,6 +57,10 @@ class Task:
     default_noise_std: ClassVar[tuple[float, float, float]] = (0.0, 0.0, 0.0)
     default_yaw_noise_std: ClassVar[float] = 0.0
     start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
+    # the task's own parameters (TaskConfig.params), a frozen dataclass; None: it takes none
+    Params: ClassVar[type | None] = None
+    # the view of pictures and videos (rc-bullet render, env.render())
+    camera: ClassVar[Camera] = Camera(target=(0.6, 0.0, 0.1), distance=1.3, yaw=-110.0, pitch=-30.0)
 
     def __init__(self, cfg: TaskConfig | None = None, max_worlds: int = 1) -> None:
         cfg = cfg or TaskConfig()
@@ -69,6 +73,12 @@ class Task:
         self.cfg = dataclasses.replace(
             cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw
         )
+        if self.Params is None:
+            if cfg.params:
+                raise ConfigError(f"task {self.name!r} takes no params, got {sorted(cfg.params)}")
+            self.params: Any = None
+        else:
+            self.params = from_dict(self.Params, cfg.params, f"TaskConfig.params ({self.name})")
         if max_worlds < 1:
             raise ValueError("max_worlds must be >= 1")
         self.max_worlds = max_worlds
@@ -80,6 +90,12 @@ class Task:
         # called after every control step (e.g. to record trajectories); not snapshot state
         self.observers: list[Callable[[Task], None]] = []
         self._clear_episode_state(np.random.default_rng(0))
+
+    @classmethod
+    def unperturbed(cls, cfg: TaskConfig) -> TaskConfig:
+        """``cfg`` with the task's perturbations removed, so every skill of the plan reaches its
+        sub-goal (tests). The default: no observation noise."""
+        return dataclasses.replace(cfg, obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
 
     # -- episode lifecycle ---------------------------------------------------------------------
 

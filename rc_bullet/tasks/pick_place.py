@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from rc_bullet.scene import Bin
+from rc_bullet.sim import Camera
 from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Pose
@@ -115,6 +116,7 @@ class PickPlaceTask(Task):
     default_force_threshold = 50.0
     # TCP at (0.55, 0, 0.22), pointing down, yaw 0: between the bins, a short reach to either
     start_q = (0.0, 0.22686, 1.71992, 0.0, 1.22404, 0.0)
+    camera = Camera(target=(0.5, 0.0, 0.1), distance=1.3, yaw=-70.0, pitch=-35.0)
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:

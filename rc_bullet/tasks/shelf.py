@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from rc_bullet.scene import Shelf
+from rc_bullet.sim import Camera
 from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Pose
@@ -139,6 +140,7 @@ class ShelfTask(Task):
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
     # stay on this branch, clear of the straight-wrist singularity q5 = 0
     start_q = (0.0, 0.15341, 2.37595, 0.0, -0.95857, 0.0)
+    camera = Camera(target=(0.8, 0.05, 0.1), distance=1.2, yaw=-140.0, pitch=-28.0)
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
