@@ -30,10 +30,11 @@ def test_mode_action_spaces(datasets):
     rlr.close()
 
 
-def test_same_seed_same_trajectory(datasets):
-    a, b = (RecoveryEnv("shelf", datasets["shelf"]) for _ in range(2))
+@pytest.mark.parametrize("task", list(ENV_IDS))
+def test_same_seed_same_trajectory(task, datasets):
+    a, b = (RecoveryEnv(task, datasets[task]) for _ in range(2))
     rng = np.random.default_rng(3)
-    actions = [int(x) for x in rng.integers(0, 15, 12)]
+    actions = [int(x) for x in rng.integers(0, a.action_space.n, 12)]
     for env_seed in (0, 5):
         oa, _ = a.reset(seed=env_seed)
         ob, _ = b.reset(seed=env_seed)
