@@ -15,11 +15,8 @@ and renamed into place, so an interrupted run leaves nothing that loads.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import shutil
-import tempfile
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,15 +26,10 @@ from typing import Any
 import numpy as np
 
 from rc_bullet.config import TaskConfig, from_dict, to_dict
+from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
 from rc_bullet.rollout import episode_rng
 from rc_bullet.scene import SceneSpec
-from rc_bullet.sim import (
-    DiskSnapshot,
-    SnapshotError,
-    load_snapshot,
-    max_state_difference,
-    read_checked_manifest,
-)
+from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
@@ -65,10 +57,6 @@ class FailureRecord:
         return snap.scene, snap
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=1, sort_keys=True))
 
@@ -93,14 +81,8 @@ def discover(
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite a dataset")
     max_runs = 5 * failures if max_runs is None else max_runs
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp"))
-    try:
+    with assembled_dir(out) as tmp:
         manifest = _discover_into(task_name, failures, seed, tmp, cfg, max_runs, progress)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return manifest
 
 
@@ -212,7 +194,7 @@ def _discover_into(
         "task_config": to_dict(task.cfg),
         "records": [{"id": r["id"], "type": r["type"], "skill": r["skill"]} for r in records],
         "split": split,
-        "sha256": {p.relative_to(root).as_posix(): _sha256(p) for p in files},
+        "sha256": {p.relative_to(root).as_posix(): sha256_file(p) for p in files},
     }
     _write_json(root / "manifest.json", manifest)
     for p in [*files, root / "manifest.json"]:

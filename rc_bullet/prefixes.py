@@ -19,18 +19,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from rc_bullet.config import TaskConfig, to_dict
+from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
 from rc_bullet.rollout import outcome_label
 from rc_bullet.scene import SceneSpec
-from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot, read_checked_manifest
+from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 
@@ -101,10 +99,6 @@ def simulate_prefixes(
         yield i, outcome_label(result), noise_seed
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def build_prefixes(
     path: str | Path,
     task_name: str,
@@ -116,37 +110,30 @@ def build_prefixes(
 ) -> None:
     """Simulate the nominal prefixes of ``episodes`` episodes into the cache ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp"))
     task = make_task(task_name, cfg)
     try:
-        rows = []
-        for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
-            row: dict[str, Any] = {"outcome": outcome}
-            if noise_seed is not None:
-                rel = f"failures/{i:04d}"
-                task.world.save_to_disk(tmp / rel)
-                row.update(noise_seed=noise_seed, snapshot=rel)
-            rows.append(row)
-            if progress is not None:
-                progress(i + 1, episodes)
-        files = sorted(p for p in tmp.rglob("*") if p.is_file())
-        manifest = {
-            "format_version": PREFIX_FORMAT,
-            **prefix_key(task_name, cfg, seed, episodes),
-            "outcomes": rows,
-            "sha256": {p.relative_to(tmp).as_posix(): _sha256(p) for p in files},
-        }
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        try:
-            os.replace(tmp, path)
-        except OSError:
-            if not (path / "manifest.json").exists():
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)  # another process built it first
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with assembled_dir(path) as tmp:
+            rows = []
+            for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
+                row: dict[str, Any] = {"outcome": outcome}
+                if noise_seed is not None:
+                    rel = f"failures/{i:04d}"
+                    task.world.save_to_disk(tmp / rel)
+                    row.update(noise_seed=noise_seed, snapshot=rel)
+                rows.append(row)
+                if progress is not None:
+                    progress(i + 1, episodes)
+            files = sorted(p for p in tmp.rglob("*") if p.is_file())
+            manifest = {
+                "format_version": PREFIX_FORMAT,
+                **prefix_key(task_name, cfg, seed, episodes),
+                "outcomes": rows,
+                "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
+            }
+            (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
+    except OSError:
+        if not (path / "manifest.json").exists():
+            raise  # not the rename losing to another process that built the same cache
     finally:
         task.close()
 

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +15,7 @@ import numpy as np
 from PIL import Image
 
 from rc_bullet.config import SceneConfig, SimConfig
+from rc_bullet.files import assembled_dir
 from rc_bullet.scene import LAYOUTS, Layout, SceneError, SceneSpec, sample_scene, write_urdfs
 from rc_bullet.sim import Camera, World
 
@@ -58,9 +56,7 @@ def generate_scenes(
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} already exists; choose a new output directory")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp"))
-    try:
+    with assembled_dir(out) as tmp:
         scenes = []
         for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
             name = f"scene_{i:03d}"
@@ -79,10 +75,6 @@ def generate_scenes(
             "scenes": scenes,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return manifest
 
 

@@ -20,7 +20,6 @@ import hashlib
 import json
 import math
 import os
-import shutil
 import sys
 import tempfile
 import weakref
@@ -34,6 +33,7 @@ import numpy as np
 
 from rc_bullet.assets import RobotDescription, assista
 from rc_bullet.config import SimConfig, to_dict
+from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
 from rc_bullet.scene import SceneSpec, body_pose, is_static, write_urdfs
 from rc_bullet.types import JointState, Pose, Wrench, quat_to_matrix
 
@@ -587,9 +587,7 @@ class World:
         out = Path(out_dir)
         if out.exists():
             raise SnapshotError(f"{out} already exists; refusing to overwrite a snapshot")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp"))
-        try:
+        with assembled_dir(out) as tmp:
             (tmp / "scene.json").write_text(self.scene.to_json())
             self._client.saveBullet(str(tmp / "state.bullet"))
             (tmp / "python_state.json").write_text(
@@ -599,16 +597,12 @@ class World:
                 "format_version": SNAPSHOT_FORMAT,
                 "key": self.key,
                 "scene": self.scene.name,
-                "sha256": {f: _sha256(tmp / f) for f in _SNAPSHOT_FILES},
+                "sha256": {f: sha256_file(tmp / f) for f in _SNAPSHOT_FILES},
             }
             (tmp / "snapshot.json").write_text(json.dumps(meta, sort_keys=True, indent=1))
             for f in (*_SNAPSHOT_FILES, "snapshot.json"):
                 with open(tmp / f, "rb") as fh:
                     os.fsync(fh.fileno())
-            os.replace(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
         self.restore(load_snapshot(out))  # continue from what a fresh process will see
         return out
 
@@ -641,40 +635,6 @@ def _remove_state(world_ref: weakref.ref, state_id: int) -> None:
             world._client.removeState(state_id)
         except pybullet.error:
             pass
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def read_checked_manifest(
-    meta_file: Path,
-    version: int,
-    error: type[Exception],
-    what: str,
-    files: tuple[str, ...] | None = None,
-) -> dict[str, Any]:
-    """Read a JSON manifest with a ``format_version`` and a ``sha256`` map (relative path ->
-    digest), and check every listed file (``files``, or all of the map) against it.
-
-    Raises ``error`` naming the file that is missing, corrupt, truncated or altered.
-    """
-    try:
-        meta = json.loads(meta_file.read_text())
-    except FileNotFoundError:
-        raise error(f"{meta_file}: missing (not a {what}?)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise error(f"{meta_file}: corrupt ({e})") from None
-    if not isinstance(meta, dict) or meta.get("format_version") != version:
-        raise error(f"{meta_file}: unsupported {what} format")
-    sums = meta.get("sha256", {})
-    for rel in sorted(sums) if files is None else files:
-        fp = meta_file.parent / rel
-        if not fp.is_file():
-            raise error(f"{fp}: missing")
-        if _sha256(fp) != sums.get(rel):
-            raise error(f"{fp}: checksum mismatch (truncated or altered)")
-    return meta
 
 
 def load_snapshot(path: str | Path) -> DiskSnapshot:
