@@ -6,7 +6,7 @@ phases), following ``docs/new_task.md``; it is registered by one line in
 
 Frames: the robot base frame, +x away from the robot. The hand works top-down (TCP z pointing
 down, fingers closing along world y). The nominal plan believes the base box is
-8 cm tall (a CAD model of a fixture); the real one is between 7 and 14 cm. So
+8 cm tall (a CAD model of a fixture); the real one is between 7 and 13 cm. So
 the world differs from the model in one persistent way: Move carries the box to a height
 computed from the model, and Place lowers it a fixed ``DESCENT`` from wherever it starts. On a
 taller base the carried box meets the base's top before Place ends, the wrist force rises, and
@@ -34,7 +34,7 @@ BOX_SIZE = (0.06, 0.06, 0.06)  # m: the box to stack, grasped across y (a narrow
 BASE_XY = ((0.45, 0.55), (0.10, 0.20))  # m: ranges of the base's centre
 BOX_XY = ((0.45, 0.55), (-0.20, -0.10))  # m: ranges of the box's centre
 HOVER = 0.06  # m: Pick comes down to the box from this far above its grasp point
-DESCENT = 0.10  # m: Place lowers the box this far from where it starts
+DESCENT = 0.05  # m: Place lowers the box this far from where it starts
 CLEARANCE = 0.005  # m: planned gap under the box at the end of Place (on the model)
 RETREAT = 0.12  # m: Place lifts the open hand this far
 APPROACH_SPEED = 0.2  # m/s: descents and the lift after the grasp
@@ -49,7 +49,7 @@ class StackParams:
     (m) and the range (m) its real height is drawn from, uniformly."""
 
     model_base_height: float = 0.08
-    base_height: tuple[float, float] = (0.07, 0.14)
+    base_height: tuple[float, float] = (0.07, 0.13)
 
     def __post_init__(self) -> None:
         lo, hi = self.base_height
