@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 import typing
 from collections.abc import Callable, Iterator, Sequence
@@ -20,7 +19,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from scipy import stats
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -31,6 +29,7 @@ from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
 from rc_bullet.scene import SceneSpec
+from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.tasks import TASK_CLASSES, check_task_version, make_task
 
 EVAL_STREAM = 7_000_001
@@ -40,27 +39,6 @@ MODES = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
 def eval_rng(seed: int, index: int) -> np.random.Generator:
     """The generator of evaluation episode ``index`` of a run seeded ``seed``."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(EVAL_STREAM, index)))
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval over seeds (the interval is the mean for one value)."""
-    v = np.asarray(values, dtype=float)
-    m = float(v.mean())
-    if len(v) < 2:
-        return m, m, m
-    half = float(stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
-    return m, m - half, m + half
 
 
 class _Spaces(gym.Env):
@@ -362,7 +340,5 @@ __all__ = [
     "eval_rng",
     "evaluate",
     "load_policy",
-    "mean_ci",
     "score_records",
-    "wilson",
 ]

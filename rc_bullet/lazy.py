@@ -24,6 +24,7 @@ import lightgbm as lgb
 import numpy as np
 
 from rc_bullet.config import LazyConfig
+from rc_bullet.stats import wilson_bounds
 
 FIT, CALIBRATE, CONFIRM = 0, 1, 2
 
@@ -62,11 +63,7 @@ def lower_bound(successes: np.ndarray, n: np.ndarray, z: float) -> np.ndarray:
     """Wilson score lower bound of a proportion, ``z`` standard errors down (0: the point
     estimate)."""
     n = np.maximum(np.asarray(n, dtype=float), 1.0)
-    p = np.asarray(successes, dtype=float) / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return centre - half
+    return wilson_bounds(np.asarray(successes, dtype=float), n, z)[0]
 
 
 def choose_threshold(

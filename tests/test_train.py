@@ -8,8 +8,9 @@ import pytest
 
 from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml
-from rc_bullet.evaluate import evaluate, load_policy, mean_ci, wilson
+from rc_bullet.evaluate import evaluate, load_policy
 from rc_bullet.report import collect, recovery_by_type, steps_to_reach, write_report
+from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import plan_jobs, run_job
 from rc_bullet.train import is_complete, train
 
