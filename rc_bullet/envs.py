@@ -325,6 +325,8 @@ class RecoveryEnv(gym.Env):
         self, t: Transition, a: int, obs: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         info: dict[str, Any] = {"sim_steps": t.sim_steps, "kind": t.kind, "action": a}
+        if self.mdp.is_option(a):
+            info["option"] = a - self.mdp.first_option  # the plan suffix's first skill
         if t.terminated or t.truncated:
             info["is_success"] = bool(t.success)
             info["failure"] = t.failure.type if t.failure is not None else ""

@@ -77,12 +77,11 @@ class _Run(BaseCallback):
 
     def _on_step(self) -> bool:
         t = self.t
-        first = t.first_option
         for info in self.locals["infos"]:
             t.sim_steps += int(info["sim_steps"])
             self.kinds[info["kind"]] += 1
-            if info["kind"] in ("option", "lazy"):
-                self.options[int(info["action"]) - first] += 1
+            if "option" in info:
+                self.options[int(info["option"])] += 1
             if "is_success" in info:
                 self.episodes += 1
                 self.successes += bool(info["is_success"])
@@ -151,6 +150,7 @@ class Trainer:
         self.start_wall = time.perf_counter()
         self.oracle: OptionClassifiers | None = None
         self.preconditions: Preconditions | None = None
+        self.resumes = 0  # how many times this run was resumed (from the checkpoint)
 
     # -- building ------------------------------------------------------------------------------
 
@@ -191,8 +191,7 @@ class Trainer:
             )
 
         self.venv = DummyVecEnv([make(i) for i in range(n_envs)])
-        self.first_option = self.venv.envs[0].mdp.first_option
-        self.n_options = self.venv.envs[0].mdp.n_options
+        self.n_options = len(TASK_CLASSES[cfg.task].skill_names) if self.mode == "rc" else 0
         self.eval_env = RecoveryEnv(
             cfg.task, cfg.failures, "test", self.mode, cfg.env, cfg.max_worlds
         )
@@ -282,7 +281,6 @@ class Trainer:
         cfg, out = self.cfg, self.out
         out.mkdir(parents=True, exist_ok=True)
         self._setup()
-        self.resumes = 0
         ckpt = out / "checkpoint"
         if resume and ckpt.exists():
             check_run_version(out, cfg.task)
