@@ -48,6 +48,13 @@ SEQUENCES: dict[str, list[tuple[tuple[str, ...], str]]] = {
     ],
 }
 SEQUENCES["cluttered-shelf"] = SEQUENCES["shelf"]
+# stack: the hand works top-down (TCP z down), so -z is up
+SEQUENCES["stack"] = [
+    (("-z",), "Place"),
+    (("-z", "-z"), "Place"),
+    (("-z", "-z", "-z"), "Place"),
+    (("-z", "-z"), "Move"),
+]
 
 Policy = tuple[str, Callable[[], Callable[[np.ndarray], int]]]  # MDP mode, actor factory
 
