@@ -219,8 +219,10 @@ class RecoveryEnv(gym.Env):
     The final step's ``info["is_success"]`` tells whether the task was solved.
 
     ## Arguments
-    ``task`` (pick-place, shelf, cluttered-shelf); ``failures`` (dataset directory; ``None``
-    = the default set, discovered on first use and cached, see :func:`default_failures`);
+    ``task`` (a registered task: pick-place, shelf, cluttered-shelf, stack); ``failures``
+    (dataset directory, or an open :class:`FailureDataset` to share one checked copy between
+    envs; ``None`` = the default set, discovered on first use and cached, see
+    :func:`default_failures`);
     ``split`` ("train", "test", "all"); ``mode``; ``cfg`` (:class:`EnvConfig`);
     ``max_worlds`` (scenes kept built); ``oracle``; ``reward_model``; ``shard`` = (i, n):
     draw only from every n-th record starting at i, so each of n vectorised envs keeps its
@@ -242,7 +244,7 @@ class RecoveryEnv(gym.Env):
     def __init__(
         self,
         task: str = "shelf",
-        failures: str | os.PathLike | None = None,
+        failures: str | os.PathLike | FailureDataset | None = None,
         split: str = "train",
         mode: Mode = "rc",
         cfg: EnvConfig | None = None,
@@ -252,8 +254,11 @@ class RecoveryEnv(gym.Env):
         render_mode: str | None = None,
         shard: tuple[int, int] | None = None,
     ) -> None:
-        path = Path(failures) if failures is not None else default_failures(task)
-        self.dataset = FailureDataset(path)
+        if isinstance(failures, FailureDataset):  # opened (and checksummed) once, shared
+            self.dataset, path = failures, failures.path
+        else:
+            path = Path(failures) if failures is not None else default_failures(task)
+            self.dataset = FailureDataset(path)
         if self.dataset.task_name != task:
             raise ValueError(
                 f"{path} is a {self.dataset.task_name!r} failure dataset, not {task!r}"

@@ -180,7 +180,7 @@ class Trainer:
         def make(i: int) -> Callable[[], RecoveryEnv]:
             return lambda: RecoveryEnv(
                 cfg.task,
-                cfg.failures,
+                self.dataset,
                 split="train",
                 mode=self.mode,
                 cfg=cfg.env,
@@ -193,7 +193,7 @@ class Trainer:
         self.venv = DummyVecEnv([make(i) for i in range(n_envs)])
         self.n_options = len(TASK_CLASSES[cfg.task].skill_names) if self.mode == "rc" else 0
         self.eval_env = RecoveryEnv(
-            cfg.task, cfg.failures, "test", self.mode, cfg.env, cfg.max_worlds
+            cfg.task, self.dataset, "test", self.mode, cfg.env, cfg.max_worlds
         )
 
     def _new_model(self) -> tuple[PPO, VecNormalize]:
