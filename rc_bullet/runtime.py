@@ -159,7 +159,8 @@ class Recoverer:
         except FileNotFoundError:
             raise ExportError(f"{path}: no such export file") from None
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-            raise ExportError(f"{path}: truncated or corrupt, not a readable export ({e})") from None
+            msg = f"{path}: truncated or corrupt, not a readable export ({e})"
+            raise ExportError(msg) from None
         if _CHECKSUM not in arrays or _META not in arrays:
             raise ExportError(f"{path}: not an rc_bullet policy export (no checksum)")
         if str(arrays[_CHECKSUM]) != export_digest(arrays):
