@@ -51,20 +51,8 @@ class StateValue(Protocol):
     def predict(self, obs: np.ndarray) -> np.ndarray: ...
 
 
-def begin_recovery(task: Task, noise_rng: np.random.Generator | None = None) -> None:
-    """Hand a stopped, failed task over to a recovery: the failure is cleared, the detector
-    re-reads the grasp and ignores conditions that already hold, the action count restarts.
-    ``noise_rng`` (optional) re-seeds the future observation noise."""
-    task.failure = None
-    task.actions = 0
-    task.current_skill = ""
-    task.detector.rearm()
-    if noise_rng is not None:
-        task.reseed_noise(noise_rng)
-
-
 class RecoveryMDP:
-    """The recovery MDP on a live task, after :func:`begin_recovery`.
+    """The recovery MDP on a live task, after :meth:`Task.begin_recovery`.
 
     ``mode``: "rc" = 12 primitives then the k nominal options (Discrete(12 + k)); "primitives"
     = the 12 primitives only (PP); "rlr" = the 12 primitives plus gripper open and close.
@@ -115,7 +103,7 @@ class RecoveryMDP:
         """Simulate one action (options run to the end of their plan suffix)."""
         a = self.check_action(action)
         task = self.task
-        task.actions += 1
+        task.count_action()
         if self.is_option(a):
             result = run_plan(task, a - self.first_option)
             return Transition(
@@ -300,7 +288,7 @@ class RecoveryEnv(gym.Env):
             self._loaded[self.record.id] = self.record.load()
         scene, snap = self._loaded[self.record.id]
         self.task.restore(snap, scene)
-        begin_recovery(self.task, np.random.default_rng(self.np_random.integers(2**63)))
+        self.task.begin_recovery(np.random.default_rng(self.np_random.integers(2**63)))
         self.mdp.reset_counter()
         info = {"record": self.record.id, "failure_type": self.record.type}
         return self._observe(), info
@@ -313,7 +301,7 @@ class RecoveryEnv(gym.Env):
         if self.mdp.is_option(a) and self.oracle is not None:
             option = a - self.mdp.first_option
             if self.oracle.lazy_success(option, start_obs, self.np_random):
-                self.task.actions += 1
+                self.task.count_action()
                 t = Transition(1.0, True, False, "lazy", True, 0, None)
                 return self._finish(t, a, self._observe())
             t = self.mdp.step(a)
@@ -389,7 +377,6 @@ __all__ = [
     "RecoveryEnv",
     "RecoveryMDP",
     "StateValue",
-    "begin_recovery",
     "cache_dir",
     "default_failures",
     "run_recovery",

@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig, from_dict, load_yaml
 from rc_bullet.discovery import DatasetError, FailureDataset
-from rc_bullet.envs import RecoveryMDP, begin_recovery, run_recovery
+from rc_bullet.envs import RecoveryMDP, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
@@ -193,7 +193,7 @@ def evaluate(
                 for j, p in enumerate(policies):
                     t = time.perf_counter()
                     task.restore(snap, scene)
-                    begin_recovery(task, np.random.default_rng(noise_seed))
+                    task.begin_recovery(np.random.default_rng(noise_seed))
                     mdp = RecoveryMDP(task, p.cfg.env, p.mode)
                     rec = run_recovery(mdp, p.act, p.finisher())
                     ok = rec.success

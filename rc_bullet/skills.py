@@ -75,7 +75,7 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
     """Run one skill from the current state until done, goal, failure or budget."""
     cfg = task.cfg.skills
     start = task.steps
-    task.current_skill = skill.name
+    task.set_skill(skill.name)
     budget_end = start + cfg.budget
 
     def tick() -> None:
@@ -122,7 +122,7 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
         status = "goal" if task.goal_reached() else "done"
     except _Stop as stop:
         status = stop.status
-    task.current_skill = ""
+    task.set_skill("")
     return SkillOutcome(skill.name, status, task.steps - start)
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from rc_bullet.config import EnvConfig
-from rc_bullet.envs import RecoveryMDP, begin_recovery
+from rc_bullet.envs import RecoveryMDP
 from rc_bullet.files import atomic_write, umask_mode
 from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.sim import Camera
@@ -116,7 +116,7 @@ def record_recovery(
             f = result.failure
             label.update(text=f"FAILURE detected: {f.type} during {f.skill}", kind="failure")
             shot(8)
-            begin_recovery(task, np.random.default_rng(int(rng.integers(2**63))))
+            task.begin_recovery(np.random.default_rng(int(rng.integers(2**63))))
             mdp = RecoveryMDP(task, env, mode)  # type: ignore[arg-type]
             mdp.reset_counter()
             while True:

@@ -18,7 +18,7 @@ import json
 import numpy as np
 
 from rc_bullet.config import EnvConfig, TaskConfig, from_dict
-from rc_bullet.envs import RecoveryMDP, begin_recovery
+from rc_bullet.envs import RecoveryMDP
 from rc_bullet.evaluate import MODES, eval_rng
 from rc_bullet.prefixes import simulate_prefixes
 from rc_bullet.runtime import Recoverer, RecoveryAction
@@ -45,7 +45,7 @@ def deploy(export: str, episodes: int, seed: int) -> dict:
                 nominal += 1
             if noise_seed is None:
                 continue
-            begin_recovery(task, np.random.default_rng(noise_seed))
+            task.begin_recovery(np.random.default_rng(noise_seed))
             mdp = RecoveryMDP(task, env_cfg, MODES[rec.method])
             rec.reset()
             steps, actions = 0, []

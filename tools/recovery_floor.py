@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, begin_recovery, run_recovery
+from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, run_recovery
 from rc_bullet.evaluate import eval_rng
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, make_task
@@ -102,7 +102,7 @@ def floor(task_name: str, episodes: int, seed: int) -> dict:
             noise_seed = int(rng.integers(2**63))
             for name, (mode, make_act) in policies.items():
                 task.restore(snap, scene)
-                begin_recovery(task, np.random.default_rng(noise_seed))
+                task.begin_recovery(np.random.default_rng(noise_seed))
                 ok = run_recovery(RecoveryMDP(task, None, mode), make_act()).success
                 recovered[name][kind] += int(ok)
     return {

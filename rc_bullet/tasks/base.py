@@ -212,6 +212,27 @@ class Task:
         self._yaw_noise = 0.0
         self._noise = self._draw_noise()
 
+    # -- what recoveries and skills call (the task's own fields are set only here) ------------
+
+    def begin_recovery(self, noise_rng: np.random.Generator | None = None) -> None:
+        """Hand this stopped, failed task over to a recovery: the failure is cleared, the
+        detector re-reads the grasp and ignores conditions that already hold, the action count
+        restarts. ``noise_rng`` (optional) re-seeds the future observation noise."""
+        self.failure = None
+        self.actions = 0
+        self.current_skill = ""
+        self.detector.rearm()
+        if noise_rng is not None:
+            self.reseed_noise(noise_rng)
+
+    def count_action(self) -> None:
+        """One more recovery action taken (an observation field)."""
+        self.actions += 1
+
+    def set_skill(self, name: str) -> None:
+        """The nominal skill now running ("" for none): the detector reports failures in it."""
+        self.current_skill = name
+
     # -- stepping ------------------------------------------------------------------------------
 
     def control_step(self) -> FailureEvent | None:
