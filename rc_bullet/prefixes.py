@@ -99,45 +99,6 @@ def simulate_prefixes(
         yield i, outcome_label(result), noise_seed
 
 
-def build_prefixes(
-    path: str | Path,
-    task_name: str,
-    cfg: TaskConfig,
-    seed: int,
-    episodes: int,
-    rng_of: Callable[[int], Any],
-    progress: Callable[[int, int], None] | None = None,
-) -> None:
-    """Simulate the nominal prefixes of ``episodes`` episodes into the cache ``path``."""
-    path = Path(path)
-    task = make_task(task_name, cfg)
-    try:
-        with assembled_dir(path) as tmp:
-            rows = []
-            for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
-                row: dict[str, Any] = {"outcome": outcome}
-                if noise_seed is not None:
-                    rel = f"failures/{i:04d}"
-                    task.world.save_to_disk(tmp / rel)
-                    row.update(noise_seed=noise_seed, snapshot=rel)
-                rows.append(row)
-                if progress is not None:
-                    progress(i + 1, episodes)
-            files = sorted(p for p in tmp.rglob("*") if p.is_file())
-            manifest = {
-                "format_version": PREFIX_FORMAT,
-                **prefix_key(task_name, cfg, seed, episodes),
-                "outcomes": rows,
-                "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
-            }
-            (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
-    except OSError:
-        if not (path / "manifest.json").exists():
-            raise  # not the rename losing to another process that built the same cache
-    finally:
-        task.close()
-
-
 class NominalPrefixes:
     """A nominal-prefix cache read back from disk, checked against the settings it must match.
 
@@ -188,9 +149,36 @@ def nominal_prefixes(
     rng_of: Callable[[int], Any],
     progress: Callable[[int, int], None] | None = None,
 ) -> NominalPrefixes:
-    """The cache at ``path``, simulated first if it does not exist yet."""
-    if not (Path(path) / "manifest.json").exists():
-        build_prefixes(path, task_name, cfg, seed, episodes, rng_of, progress)
+    """The cache at ``path``, simulated first if it does not exist yet (the nominal plans of
+    ``episodes`` episodes, episode ``i`` drawn from ``rng_of(i)``)."""
+    path = Path(path)
+    if not (path / "manifest.json").exists():
+        task = make_task(task_name, cfg)
+        try:
+            with assembled_dir(path) as tmp:
+                rows = []
+                for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
+                    row: dict[str, Any] = {"outcome": outcome}
+                    if noise_seed is not None:
+                        rel = f"failures/{i:04d}"
+                        task.world.save_to_disk(tmp / rel)
+                        row.update(noise_seed=noise_seed, snapshot=rel)
+                    rows.append(row)
+                    if progress is not None:
+                        progress(i + 1, episodes)
+                files = sorted(p for p in tmp.rglob("*") if p.is_file())
+                manifest = {
+                    "format_version": PREFIX_FORMAT,
+                    **prefix_key(task_name, cfg, seed, episodes),
+                    "outcomes": rows,
+                    "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
+                }
+                (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
+        except OSError:
+            if not (path / "manifest.json").exists():
+                raise  # not the rename losing to another process that built the same cache
+        finally:
+            task.close()
     return NominalPrefixes(path, task_name, cfg, seed, episodes)
 
 
@@ -199,7 +187,6 @@ __all__ = [
     "NominalPrefixes",
     "Prefix",
     "PrefixError",
-    "build_prefixes",
     "nominal_prefixes",
     "prefix_dir_name",
     "prefix_key",
