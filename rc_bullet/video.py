@@ -18,7 +18,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from rc_bullet.config import EnvConfig
-from rc_bullet.envs import RecoveryMDP
+from rc_bullet.envs import RecoveryMDP, run_recovery
 from rc_bullet.files import atomic_write, umask_mode
 from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.sim import Camera
@@ -118,21 +118,22 @@ def record_recovery(
             shot(8)
             task.begin_recovery(np.random.default_rng(int(rng.integers(2**63))))
             mdp = RecoveryMDP(task, env, mode)  # type: ignore[arg-type]
-            mdp.reset_counter()
-            while True:
-                a = int(act(task.observation().astype(np.float32)))
+
+            def labelled(obs: np.ndarray) -> int:  # the policy, each action put on the frames
+                a = int(act(obs))
                 name = mdp.action_names[a].replace("option:", "option ")
                 summary["actions"].append(name)
                 label.update(text=f"policy {len(summary['actions'])}: {name}", kind="policy")
                 shot(2)
-                t = mdp.step(a)
-                if t.terminated or t.truncated:
-                    break
-            success = t.success
-            if t.truncated and finish is not None:
-                k = finish(task.observation().astype(np.float32))
+                return a
+
+            def labelled_finish(obs: np.ndarray) -> int:
+                assert finish is not None
+                k = finish(obs)
                 label.update(text=f"budget spent: nominal from {task.skill_names[k]}")
-                success = run_plan(task, k).success
+                return k
+
+            success = run_recovery(mdp, labelled, labelled_finish if finish else None).success
             summary["recovered"] = bool(success)
             label.update(text="recovered: task done" if success else "not recovered",
                          kind="success" if success else "fail")  # fmt: skip
