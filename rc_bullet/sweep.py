@@ -49,16 +49,6 @@ def failures_dir(root: str | Path, task: str) -> Path:
     return Path(root) / "failures" / task
 
 
-def prefixes_dir(root: str | Path, task: str, episodes: int, eval_seed: int) -> Path:
-    """The nominal-prefix cache of ``task``'s evaluation episodes, keyed by the task config of
-    its failure dataset (the config every run of the sweep trains and is evaluated under)."""
-    from rc_bullet.discovery import FailureDataset
-    from rc_bullet.prefixes import prefix_dir_name
-
-    cfg = FailureDataset(failures_dir(root, task)).task_config
-    return Path(root) / "nominal" / prefix_dir_name(task, cfg, eval_seed, episodes)
-
-
 def _evaluated(run: Path, episodes: int, seed: int) -> dict[str, Any] | None:
     try:
         ev = json.loads((run / "eval.json").read_text())
@@ -99,14 +89,16 @@ def record_wall_time(run: Path, evaluation: dict[str, Any]) -> dict[str, Any]:
 
 
 def prefix_job(task: str, episodes: int, eval_seed: int, root: str) -> dict[str, Any]:
-    """Simulate ``task``'s nominal evaluation prefixes into the sweep's cache, once."""
+    """Simulate ``task``'s nominal evaluation prefixes into the sweep's cache, once. The cache
+    is keyed by the task config of the task's failure dataset (the config every run of the
+    sweep trains and is evaluated under); returns its ``path`` for the runs."""
     from rc_bullet.discovery import FailureDataset
     from rc_bullet.evaluate import eval_rng
-    from rc_bullet.prefixes import nominal_prefixes
+    from rc_bullet.prefixes import nominal_prefixes, prefix_dir_name
 
-    path = prefixes_dir(root, task, episodes, eval_seed)
-    cached = (path / "manifest.json").exists()
     cfg = FailureDataset(failures_dir(root, task)).task_config
+    path = Path(root) / "nominal" / prefix_dir_name(task, cfg, eval_seed, episodes)
+    cached = (path / "manifest.json").exists()
     cache = nominal_prefixes(path, task, cfg, eval_seed, episodes, lambda i: eval_rng(eval_seed, i))
     failed = sum(p.failed for p in cache)
     return {"task": task, "path": str(path), "failures": failed, "skipped": cached}
@@ -208,10 +200,12 @@ def sweep(
         for r in pool.map(discover_job, *zip(*disc, strict=True)):
             say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
         k = len(tasks)
+        paths = {}
         for r in pool.map(prefix_job, tasks, [episodes] * k, [eval_seed] * k, [str(root)] * k):
             state = "cached" if r["skipped"] else "simulated"
             say(f"nominal prefixes {r['task']}: {r['failures']} failures, {state} -> {r['path']}")
-        jobs = [_with_prefixes(j, root) for j in jobs]
+            paths[r["task"]] = r["path"]
+        jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
         futures = {pool.submit(run_job, j): j for j in jobs}
         total = len(jobs) * timesteps
         finished: set[str] = set()
@@ -235,10 +229,6 @@ def sweep(
             bar.update_to(steps(), f"{len(results)}/{len(jobs)} runs done")
         bar.close(f"{len(results)}/{len(jobs)} runs done")
     return results
-
-
-def _with_prefixes(job: Job, root: Path) -> Job:
-    return replace(job, prefixes=str(prefixes_dir(root, job.cfg.task, job.episodes, job.eval_seed)))
 
 
 def _steps_done(run: Path, timesteps: int) -> int:
@@ -294,9 +284,11 @@ def _sweep_ray(
     for r in ray.get([remote_discover.remote(*d) for d in disc]):
         say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
     tasks = sorted({d[0] for d in disc})
+    paths = {}
     for r in ray.get([remote_prefixes.remote(t, episodes, eval_seed, root) for t in tasks]):
         say(f"nominal prefixes {r['task']}: {r['failures']} failures -> {r['path']}")
-    jobs = [_with_prefixes(j, Path(root)) for j in jobs]
+        paths[r["task"]] = r["path"]
+    jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
     pending = {remote_run.remote(j): j for j in jobs}
     results = []
     while pending:
@@ -313,7 +305,6 @@ __all__ = [
     "failures_dir",
     "plan_jobs",
     "prefix_job",
-    "prefixes_dir",
     "record_wall_time",
     "run_dir",
     "run_job",
