@@ -48,7 +48,9 @@ def export_policy(run: str | Path, out: str | Path) -> dict[str, Any]:
     rms = policy.normalizer.obs_rms
     arrays["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
     arrays["obs_var"] = np.asarray(rms.var, dtype=np.float64)
-    motions = [primitive_target(Pose(), k, cfg.env.step, cfg.env.turn) for k in range(12)]
+    motions = [
+        primitive_target(Pose(), k, cfg.env.step, cfg.env.turn) for k in range(len(PRIMITIVE_NAMES))
+    ]
     arrays["primitive_translation"] = np.array([m.position for m in motions])
     arrays["primitive_rotation"] = np.array([rotation_vector(m.quat) for m in motions])
     if arrays["action_w"].shape[0] != mdp.n_actions:
