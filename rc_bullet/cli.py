@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 from rc_bullet.config import (
-    METHODS,
     ConfigError,
     SceneConfig,
     TaskConfig,
@@ -21,6 +20,7 @@ from rc_bullet.config import (
 )
 from rc_bullet.registration import task_names
 from rc_bullet.scene import LAYOUTS, SceneError
+from rc_bullet.vocab import METHODS, OBJECT_SHAPES
 
 
 def _scene_config(args: argparse.Namespace) -> SceneConfig:
@@ -383,7 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--layout", choices=LAYOUTS, default="shelf")
     s.add_argument(
         "--shape",
-        choices=("box", "can", "bottle"),
+        choices=OBJECT_SHAPES,
         default=None,
         help="the object to shelve (default: the config's, a box)",
     )

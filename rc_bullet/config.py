@@ -16,6 +16,8 @@ from typing import Any, TypeVar
 
 import yaml
 
+from rc_bullet.vocab import Method, ObjectShape, TaskName
+
 T = TypeVar("T")
 
 
@@ -25,7 +27,7 @@ class ConfigError(ValueError):
 
 def _convert(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         if isinstance(value, hint):
             return value
         if not isinstance(value, dict):
@@ -89,7 +91,7 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str | None = None) -> T
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    names = {f.name for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys are {sorted(names)}")
@@ -278,7 +280,7 @@ class SceneConfig:
     box_density: Range = (200.0, 300.0)
     box_xy: tuple[float, float] = (0.74, -0.15)
     box_jitter: tuple[float, float] = (0.03, 0.03)
-    target_shape: typing.Literal["box", "can", "bottle"] = "box"
+    target_shape: ObjectShape = "box"
     can_radius: Range = (0.030, 0.035)
     can_height: Range = (0.11, 0.13)
     bottle_radius: Range = (0.030, 0.036)
@@ -331,9 +333,6 @@ class SceneConfig:
                 raise ConfigError(f"SceneConfig.{f.name} must not be negative, got {v}")
             if f.name in self.RANGES and v[0] > v[1]:
                 raise ConfigError(f"SceneConfig.{f.name}: low {v[0]} > high {v[1]}")
-
-
-TaskName = str  # a registered task (rc_bullet.registration.task_names()), checked on use
 
 
 @dataclasses.dataclass(frozen=True)
@@ -419,10 +418,6 @@ class TaskConfig:
             raise ConfigError(
                 f"TaskConfig.obs_yaw_noise_std must be >= 0, got {self.obs_yaw_noise_std}"
             )
-
-
-Method = typing.Literal["rc", "lazy-rc", "pp", "rlr"]
-METHODS: tuple[str, ...] = typing.get_args(Method)
 
 
 @dataclasses.dataclass(frozen=True)

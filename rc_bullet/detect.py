@@ -25,8 +25,7 @@ from rc_bullet.config import DetectorConfig
 from rc_bullet.control import ArmController
 from rc_bullet.sim import World
 from rc_bullet.types import FailureEvent, Pose, rotation_angle
-
-FAILURE_TYPES = ("collision", "collision-slip", "missed", "dropped", "toppled", "clutter-toppled")
+from rc_bullet.vocab import FailureType
 
 
 def tilt(pose: Pose) -> float:
@@ -124,7 +123,7 @@ class FailureDetector:
         elif not closing:
             self.held, self._grasp = False, None
 
-        def event(kind: str, detail: str) -> FailureEvent:
+        def event(kind: FailureType, detail: str) -> FailureEvent:
             return FailureEvent(kind, skill, step, detail)
 
         force = float(np.linalg.norm(self.wrist_force()))
@@ -169,4 +168,4 @@ class FailureDetector:
         self._suppressed = set(state["suppressed"])
 
 
-__all__ = ["FAILURE_TYPES", "FailureDetector", "tilt"]
+__all__ = ["FailureDetector", "tilt"]

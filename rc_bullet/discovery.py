@@ -15,6 +15,7 @@ and renamed into place, so an interrupted run leaves nothing that loads.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections import Counter
@@ -28,10 +29,9 @@ import numpy as np
 from rc_bullet.config import TaskConfig, from_dict, to_dict
 from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
 from rc_bullet.rollout import episode_rng
-from rc_bullet.scene import SceneSpec
-from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
+from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
 from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
 
 DATASET_FORMAT = 1
@@ -52,9 +52,9 @@ class FailureRecord:
     skill: str
     path: Path
 
-    def load(self) -> tuple[SceneSpec, DiskSnapshot]:
-        snap = load_snapshot(self.path)
-        return snap.scene, snap
+    def load(self) -> DiskSnapshot:
+        """The failure's snapshot (it carries its scene); checksums verified."""
+        return load_snapshot(self.path)
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -130,7 +130,8 @@ def _discover_into(
                 rid = f"{len(records):04d}"
                 rec_dir = root / "failures" / rid
                 task.world.save_to_disk(rec_dir)
-                np.savez(rec_dir / "state.npz", **_physics_state(task.world))
+                phys: dict[str, Any] = _physics_state(task.world)  # Any: numpy's stubs
+                np.savez(rec_dir / "state.npz", **phys)
                 f = result.failure
                 record = {
                     "id": rid,
@@ -256,10 +257,10 @@ def verify(path: str | Path) -> dict[str, Any]:
     try:
         for rec in ds.records:
             try:
-                scene, snap = rec.load()
+                snap = rec.load()
             except SnapshotError as e:
                 raise DatasetError(str(e)) from None
-            task.restore(snap, scene)
+            task.restore(snap)
             with np.load(rec.path / "state.npz") as z:
                 saved = {k: z[k] for k in z.files}
             err = max_state_difference(saved, _physics_state(task.world))
@@ -271,11 +272,50 @@ def verify(path: str | Path) -> dict[str, Any]:
     return {"records": len(ds.records), "restored": restored, "max_state_error": worst}
 
 
+# -- the default failure sets of the env ids ---------------------------------------------------
+
+DEFAULT_FAILURES = 10  # records in the default failure set of an env id
+DEFAULT_SEED = 0
+
+
+def cache_dir() -> Path:
+    """Where default failure sets are cached: ``$RC_BULLET_CACHE`` or ``~/.cache/rc_bullet``."""
+    env = os.environ.get("RC_BULLET_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "rc_bullet"
+
+
+def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
+    """The default failure set of ``task``: :data:`DEFAULT_FAILURES` failures discovered with
+    seed :data:`DEFAULT_SEED` on first use (about a minute), then read from the cache.
+
+    Deterministic: the cache key holds the task configuration, so a changed default makes a
+    new set rather than reusing a stale one.
+    """
+    probe = make_task(task, cfg)
+    cfg_json = json.dumps(to_dict(probe.cfg), sort_keys=True)
+    probe.close()
+    key = hashlib.sha256(cfg_json.encode()).hexdigest()[:12]
+    version = TASK_CLASSES[task].version
+    name = f"{task}-v{version}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
+    path = cache_dir() / "failures" / name
+    if not (path / "manifest.json").exists():
+        try:
+            discover(
+                task, DEFAULT_FAILURES, DEFAULT_SEED, path, cfg, max_runs=25 * DEFAULT_FAILURES
+            )
+        except FileExistsError:
+            pass  # another process finished it first; its rename was atomic
+    return path
+
+
 __all__ = [
     "DATASET_FORMAT",
+    "DEFAULT_FAILURES",
     "DatasetError",
     "FailureDataset",
     "FailureRecord",
+    "cache_dir",
+    "default_failures",
     "discover",
     "verify",
 ]

@@ -9,11 +9,8 @@ preconditions) are injected objects that satisfy :class:`OptionOracle` or
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import os
-import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
@@ -21,17 +18,16 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from rc_bullet.config import EnvConfig, TaskConfig, to_dict
-from rc_bullet.discovery import DATASET_FORMAT, FailureDataset, FailureRecord, discover
+from rc_bullet.config import EnvConfig
+from rc_bullet.discovery import FailureDataset, FailureRecord, default_failures
 from rc_bullet.registration import ENV_IDS
-from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan
-from rc_bullet.tasks import TASK_CLASSES, Task, make_task
-from rc_bullet.types import Pose, RecoveryResult, Transition, slerp
+from rc_bullet.skills import PRIMITIVE_NAMES, interpolate, primitive_target, run_plan
+from rc_bullet.snapshot import DiskSnapshot
+from rc_bullet.tasks import Task, make_task
+from rc_bullet.types import RecoveryResult, Transition
+from rc_bullet.vocab import MODES, Mode, Split, TransitionKind
 
-Mode = typing.Literal["rc", "primitives", "rlr"]
 GRIPPER_NAMES = ("open", "close")
-DEFAULT_FAILURES = 10  # records in the default failure set of an env id
-DEFAULT_SEED = 0
 
 
 class OptionOracle(Protocol):
@@ -56,12 +52,23 @@ class RecoveryMDP:
 
     ``mode``: "rc" = 12 primitives then the k nominal options (Discrete(12 + k)); "primitives"
     = the 12 primitives only (PP); "rlr" = the 12 primitives plus gripper open and close.
+    ``oracle`` (Lazy RC) may assert an option's success without simulating it;
+    ``reward_model`` (PP) rewards each primitive with its bonus. Every transition of the
+    recovery problem is here: the envs, training and evaluation all step this class.
     """
 
-    def __init__(self, task: Task, cfg: EnvConfig | None = None, mode: Mode = "rc") -> None:
-        if mode not in typing.get_args(Mode):
-            raise ValueError(f"unknown mode {mode!r}; choose one of {typing.get_args(Mode)}")
+    def __init__(
+        self,
+        task: Task,
+        cfg: EnvConfig | None = None,
+        mode: Mode = "rc",
+        oracle: OptionOracle | None = None,
+        reward_model: StateValue | None = None,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; choose one of {MODES}")
         self.task, self.cfg, self.mode = task, cfg or EnvConfig(), mode
+        self.oracle, self.reward_model = oracle, reward_model
         self.n_options = len(task.skill_names) if mode == "rc" else 0
         self.action_names: tuple[str, ...] = (
             *PRIMITIVE_NAMES,
@@ -99,9 +106,29 @@ class RecoveryMDP:
     def is_option(self, a: int) -> bool:
         return a >= self.first_option
 
-    def step(self, action: Any) -> Transition:
-        """Simulate one action (options run to the end of their plan suffix)."""
+    def step(self, action: Any, rng: np.random.Generator | None = None) -> Transition:
+        """One transition. An option runs its plan suffix to the end, unless the oracle (Lazy
+        RC) asserts its success without simulating it, drawing from ``rng``; a primitive that
+        does not end the episode earns the reward model's bonus (PP)."""
         a = self.check_action(action)
+        if self.is_option(a) and self.oracle is not None:
+            if rng is None:
+                raise ValueError("Lazy RC: step() needs the generator the oracle draws from")
+            option = a - self.first_option
+            start = self.task.observation().astype(np.float32)
+            if self.oracle.lazy_success(option, start, rng):
+                self.task.count_action()
+                return Transition(1.0, True, False, "lazy", True, 0, None)
+            t = self._simulate(a)
+            self.oracle.record(option, start, t.success, t.sim_steps)
+            return t
+        t = self._simulate(a)
+        if self.reward_model is not None and not t.terminated:
+            bonus = np.max(self.reward_model.predict(self.task.observation()))
+            t = t._replace(reward=float(np.clip(bonus, 0, 1)))
+        return t
+
+    def _simulate(self, a: int) -> Transition:
         task = self.task
         task.count_action()
         if self.is_option(a):
@@ -112,17 +139,13 @@ class RecoveryMDP:
             )  # fmt: skip
         ctl, cfg = task.controller, self.cfg
         start = task.steps
-        kind = "primitive"
+        kind: TransitionKind = "primitive"
         if a < len(PRIMITIVE_NAMES):
             a_goal = ctl.goal
             b_goal = primitive_target(a_goal, a, cfg.step, cfg.turn)
-            moves = [
-                Pose(
-                    a_goal.position + (b_goal.position - a_goal.position) * s,
-                    slerp(a_goal.quat, b_goal.quat, s),
-                )
-                for s in np.linspace(0.0, 1.0, cfg.primitive_steps // 2 + 1)[1:]
-            ]
+            # reached over half the action, held for the rest
+            fractions = np.linspace(0.0, 1.0, cfg.primitive_steps // 2 + 1)[1:]
+            moves = list(interpolate(a_goal, b_goal, fractions))
         else:
             kind = "gripper"
             desc = task.world.robot_desc
@@ -227,13 +250,13 @@ class RecoveryEnv(gym.Env):
     - v0: first version.
     """
 
-    metadata: typing.ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012
 
     def __init__(
         self,
         task: str = "shelf",
         failures: str | os.PathLike | FailureDataset | None = None,
-        split: str = "train",
+        split: Split = "train",
         mode: Mode = "rc",
         cfg: EnvConfig | None = None,
         max_worlds: int = 48,
@@ -259,10 +282,9 @@ class RecoveryEnv(gym.Env):
             self.records = self.records[i::n]
         if not self.records:
             raise ValueError(f"{path}: split {split!r} (shard {shard}) holds no failures")
-        self._loaded: dict[str, tuple[Any, Any]] = {}
+        self._loaded: dict[str, DiskSnapshot] = {}
         self.task = make_task(task, self.dataset.task_config, max_worlds)
-        self.mdp = RecoveryMDP(self.task, cfg, mode)
-        self.oracle, self.reward_model = oracle, reward_model
+        self.mdp = RecoveryMDP(self.task, cfg, mode, oracle, reward_model)
         self.render_mode = render_mode
         self.action_space = gym.spaces.Discrete(self.mdp.n_actions)
         self.observation_space = gym.spaces.Box(
@@ -272,8 +294,7 @@ class RecoveryEnv(gym.Env):
         self._obs: np.ndarray | None = None
 
     def _observe(self) -> np.ndarray:
-        self._obs64 = self.task.observation()  # float64, for reward models
-        self._obs = self._obs64.astype(np.float32)
+        self._obs = self.task.observation().astype(np.float32)
         return self._obs
 
     def reset(
@@ -286,8 +307,7 @@ class RecoveryEnv(gym.Env):
         self.record = self.records[index]
         if self.record.id not in self._loaded:
             self._loaded[self.record.id] = self.record.load()
-        scene, snap = self._loaded[self.record.id]
-        self.task.restore(snap, scene)
+        self.task.restore(self._loaded[self.record.id])
         self.task.begin_recovery(np.random.default_rng(self.np_random.integers(2**63)))
         self.mdp.reset_counter()
         info = {"record": self.record.id, "failure_type": self.record.type}
@@ -297,22 +317,8 @@ class RecoveryEnv(gym.Env):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         a = self.mdp.check_action(action)
-        start_obs = self._obs
-        if self.mdp.is_option(a) and self.oracle is not None:
-            option = a - self.mdp.first_option
-            if self.oracle.lazy_success(option, start_obs, self.np_random):
-                self.task.count_action()
-                t = Transition(1.0, True, False, "lazy", True, 0, None)
-                return self._finish(t, a, self._observe())
-            t = self.mdp.step(a)
-            self.oracle.record(option, start_obs, t.success, t.sim_steps)
-            return self._finish(t, a, self._observe())
-        t = self.mdp.step(a)
-        obs = self._observe()
-        if self.reward_model is not None and not t.terminated:
-            bonus = float(np.clip(np.max(self.reward_model.predict(self._obs64)), 0, 1))
-            t = t._replace(reward=bonus)
-        return self._finish(t, a, obs)
+        t = self.mdp.step(a, self.np_random)
+        return self._finish(t, a, self._observe())
 
     def _finish(
         self, t: Transition, a: int, obs: np.ndarray
@@ -336,48 +342,12 @@ class RecoveryEnv(gym.Env):
         self.task.close()
 
 
-# -- the default failure sets -------------------------------------------------------------------
-
-
-def cache_dir() -> Path:
-    """Where default failure sets are cached: ``$RC_BULLET_CACHE`` or ``~/.cache/rc_bullet``."""
-    env = os.environ.get("RC_BULLET_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "rc_bullet"
-
-
-def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
-    """The default failure set of ``task``: :data:`DEFAULT_FAILURES` failures discovered with
-    seed :data:`DEFAULT_SEED` on first use (about a minute), then read from the cache.
-
-    Deterministic: the cache key holds the task configuration, so a changed default makes a
-    new set rather than reusing a stale one.
-    """
-    probe = make_task(task, cfg)
-    cfg_json = json.dumps(to_dict(probe.cfg), sort_keys=True)
-    probe.close()
-    key = hashlib.sha256(cfg_json.encode()).hexdigest()[:12]
-    version = TASK_CLASSES[task].version
-    name = f"{task}-v{version}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
-    path = cache_dir() / "failures" / name
-    if not (path / "manifest.json").exists():
-        try:
-            discover(
-                task, DEFAULT_FAILURES, DEFAULT_SEED, path, cfg, max_runs=25 * DEFAULT_FAILURES
-            )
-        except FileExistsError:
-            pass  # another process finished it first; its rename was atomic
-    return path
-
-
 __all__ = [
-    "DEFAULT_FAILURES",
     "ENV_IDS",
     "GRIPPER_NAMES",
     "OptionOracle",
     "RecoveryEnv",
     "RecoveryMDP",
     "StateValue",
-    "cache_dir",
-    "default_failures",
     "run_recovery",
 ]

@@ -22,18 +22,18 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig, from_dict, load_yaml
+from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryMDP, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
-from rc_bullet.scene import SceneSpec
+from rc_bullet.snapshot import DiskSnapshot, Snapshot
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.tasks import TASK_CLASSES, check_task_version, make_task
+from rc_bullet.vocab import METHOD_MODES, OBJECT_SHAPES, Mode, ObjectShape
 
 EVAL_STREAM = 7_000_001
-MODES = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
 
 
 def eval_rng(seed: int, index: int) -> np.random.Generator:
@@ -45,11 +45,12 @@ class _Spaces(gym.Env):
     """Only the spaces, so VecNormalize statistics can be loaded without a dataset."""
 
     def __init__(self, obs_size: int, n_actions: int) -> None:
+        self.obs_size = obs_size
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), dtype=np.float32)
         self.action_space = gym.spaces.Discrete(n_actions)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        return np.zeros(self.observation_space.shape, np.float32), {}
+        return np.zeros(self.obs_size, np.float32), {}
 
     def step(self, action: Any):
         raise NotImplementedError
@@ -66,8 +67,8 @@ class Policy:
     preconditions: Preconditions | None
 
     @property
-    def mode(self) -> str:
-        return MODES[self.cfg.method]
+    def mode(self) -> Mode:
+        return METHOD_MODES[self.cfg.method]
 
     def act(self, obs: np.ndarray) -> int:
         x = self.normalizer.normalize_obs(np.asarray(obs, dtype=np.float32)[None])
@@ -103,8 +104,13 @@ def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
     if not model_path.exists():
         raise FileNotFoundError(f"{model_path}: no trained model (is the run complete?)")
     model = PPO.load(model_path, device="cpu")
-    n_obs = int(model.observation_space.shape[0])
-    venv = DummyVecEnv([lambda: _Spaces(n_obs, int(model.action_space.n))])
+    obs_shape, actions = model.observation_space.shape, model.action_space
+    if obs_shape is None or len(obs_shape) != 1 or not isinstance(actions, gym.spaces.Discrete):
+        raise ValueError(
+            f"{model_path}: not a recovery policy (vector observations, Discrete actions)"
+        )
+    n_obs, n_actions = int(obs_shape[0]), int(actions.n)
+    venv = DummyVecEnv([lambda: _Spaces(n_obs, n_actions)])
     normalizer = VecNormalize.load(str(model_path.with_name("vecnormalize.pkl")), venv)
     normalizer.training, normalizer.norm_reward = False, False
     pre = None
@@ -187,12 +193,12 @@ def evaluate(
         for i, outcome, noise_seed, state in _prefixes(task, episodes, rng_of, cache):
             if outcome == "success":
                 nominal += 1
-            elif noise_seed is not None:
+            elif state is not None:
                 failed += 1
-                snap, scene = state()
+                snap = state()
                 for j, p in enumerate(policies):
                     t = time.perf_counter()
-                    task.restore(snap, scene)
+                    task.restore(snap)
                     task.begin_recovery(np.random.default_rng(noise_seed))
                     mdp = RecoveryMDP(task, p.cfg.env, p.mode)
                     rec = run_recovery(mdp, p.act, p.finisher())
@@ -216,7 +222,7 @@ def evaluate(
     finally:
         task.close()
     nominal_s = time.perf_counter() - start - sum(recovery_s)
-    per_run = []
+    per_run: list[dict[str, Any]] = []
     for j, (p, r, types) in enumerate(zip(policies, recovered, by_type, strict=True)):
         entry = {
             "run": str(p.run),
@@ -252,9 +258,9 @@ def evaluate(
         overall, lo, hi = mean_ci([e["overall_success"] for e in per_run])
         if len(per_run) == 1:
             lo, hi = wilson(nominal + recovered[0], episodes)
-        rec = float(np.mean([e["recovery_success"] for e in per_run]))
+        recovery = float(np.mean([e["recovery_success"] for e in per_run]))
     else:
-        overall, rec = nominal / episodes, 0.0
+        overall, recovery = nominal / episodes, 0.0
         lo, hi = wilson(nominal, episodes)
     return {
         "task": task_name,
@@ -263,29 +269,23 @@ def evaluate(
         "seed": seed,
         "nominal_success": nominal / episodes,
         "overall_success": overall,
-        "recovery_success": rec,
+        "recovery_success": recovery,
         "ci95": [lo, hi],
         "failures": failed,
         "runs": per_run,
     }
 
 
-TARGET_OBJECTS: tuple[str, ...] = typing.get_args(
-    typing.get_type_hints(SceneConfig)["target_shape"]
-)
-
-
 def with_target_object(task_name: str, cfg: TaskConfig, target_object: str) -> TaskConfig:
     """``cfg`` with the shelf task's target swapped for ``target_object``."""
-    if target_object not in TARGET_OBJECTS:
+    shape = typing.cast(ObjectShape, target_object)
+    if shape not in OBJECT_SHAPES:
         raise ValueError(
-            f"unknown object {target_object!r}; known objects: {', '.join(TARGET_OBJECTS)}"
+            f"unknown object {target_object!r}; known objects: {', '.join(OBJECT_SHAPES)}"
         )
     if TASK_CLASSES[task_name].layout not in ("shelf", "cluttered-shelf"):
         raise ValueError(f"--object applies to the shelf tasks, not {task_name!r}")
-    return dataclasses.replace(
-        cfg, scene=dataclasses.replace(cfg.scene, target_shape=target_object)
-    )
+    return dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, target_shape=shape))
 
 
 def eval_file(run: Path, episodes: int, seed: int) -> Path:
@@ -300,7 +300,7 @@ def eval_file(run: Path, episodes: int, seed: int) -> Path:
     return run / f"eval-n{episodes}-seed{seed}.json"
 
 
-_State = Callable[[], tuple[Any, SceneSpec]]
+_State = Callable[[], Snapshot | DiskSnapshot]
 
 
 def _prefixes(
@@ -308,16 +308,23 @@ def _prefixes(
     episodes: int,
     rng_of: Callable[[int], np.random.Generator],
     cache: NominalPrefixes | None,
-) -> Iterator[tuple[int, str, int | None, _State]]:
+) -> Iterator[tuple[int, str, int | None, _State | None]]:
     """``(index, outcome, noise_seed, state)`` per episode, ``state()`` giving the snapshot
-    and scene of its live failure: read from ``cache``, or simulated now in ``task``."""
+    of its live failure (``None`` without one): read from ``cache``, or simulated now in
+    ``task``."""
     if cache is not None:
         for p in cache:
-            yield p.index, p.outcome, p.noise_seed, p.load
+            yield p.index, p.outcome, p.noise_seed, p.load if p.failed else None
         return
     for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
-        live = (task.save(), task.scene) if noise_seed is not None else None
-        yield i, outcome, noise_seed, (lambda s=live: s)
+        if noise_seed is None:
+            yield i, outcome, None, None
+        else:
+            yield i, outcome, noise_seed, _held(task.save())
+
+
+def _held(snap: Snapshot) -> _State:
+    return lambda: snap
 
 
 def score_records(

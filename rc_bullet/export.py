@@ -20,7 +20,14 @@ from rc_bullet.config import to_dict
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP
 from rc_bullet.evaluate import load_policy, task_config_of
 from rc_bullet.files import atomic_write
-from rc_bullet.runtime import _CHECKSUM, _META, EXPORT_FORMAT, export_digest, rotation_vector
+from rc_bullet.runtime import (
+    _CHECKSUM,
+    _META,
+    EXPORT_FORMAT,
+    ExportError,
+    export_digest,
+    rotation_vector,
+)
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose
@@ -39,13 +46,15 @@ def export_policy(run: str | Path, out: str | Path) -> dict[str, Any]:
     mdp = RecoveryMDP(task, cfg.env, policy.mode)  # the action layout (no world is needed)
     state = {k: v.detach().cpu().numpy() for k, v in policy.model.policy.state_dict().items()}
     n_hidden = len(cfg.ppo.net_arch)
-    arrays: dict[str, np.ndarray] = {}
+    arrays: dict[str, Any] = {}  # Any: numpy's stubs misread **arrays as allow_pickle
     for i in range(n_hidden):
         arrays[f"pi_w{i}"] = state[f"mlp_extractor.policy_net.{2 * i}.weight"]
         arrays[f"pi_b{i}"] = state[f"mlp_extractor.policy_net.{2 * i}.bias"]
     arrays["action_w"] = state["action_net.weight"]
     arrays["action_b"] = state["action_net.bias"]
     rms = policy.normalizer.obs_rms
+    if isinstance(rms, dict):
+        raise ExportError(f"{run}: dict observations cannot be exported")
     arrays["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
     arrays["obs_var"] = np.asarray(rms.var, dtype=np.float64)
     motions = [

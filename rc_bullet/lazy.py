@@ -49,6 +49,11 @@ def _fit(x: np.ndarray, y: np.ndarray, cfg: LazyConfig, seed: int) -> lgb.Booste
     return lgb.train(_params(cfg, seed), data, num_boost_round=cfg.n_estimators)
 
 
+def _predict(model: lgb.Booster, x: np.ndarray) -> np.ndarray:
+    """The model's probabilities for the rows of ``x``, as a float array."""
+    return np.asarray(model.predict(x), dtype=float)
+
+
 def precision_recall(p: np.ndarray, y: np.ndarray, threshold: float) -> tuple[float, float, int]:
     """Precision and recall of ``p >= threshold`` against labels ``y``, and how many were
     predicted positive (precision is 0 when none are)."""
@@ -137,12 +142,12 @@ class OptionClassifiers:
         model = self.models[option]
         if model is None:
             return 0.0
-        return float(model.predict(np.asarray(obs, dtype=float).reshape(1, -1))[0])
+        return float(_predict(model, np.asarray(obs, dtype=float).reshape(1, -1))[0])
 
     def lazy_success(self, option: int, obs: np.ndarray, rng: np.random.Generator) -> bool:
         st = self.stats[option]
         st.queries += 1
-        if not st.active or self.probability(option, obs) < st.threshold:
+        if not st.active or st.threshold is None or self.probability(option, obs) < st.threshold:
             return False
         st.confident += 1
         if rng.random() < self.real_prob:
@@ -182,12 +187,12 @@ class OptionClassifiers:
             model = _fit(x[fit], y[fit], cfg, self.seed)
             self.models[k] = model
             cal, con = part == CALIBRATE, part == CONFIRM
-            t = choose_threshold(model.predict(x[cal]), y[cal], cfg.precision, cfg.min_predicted)
+            t = choose_threshold(_predict(model, x[cal]), y[cal], cfg.precision, cfg.min_predicted)
             if t is None:
                 continue
             st.threshold = t
-            st.calib_precision, _, _ = precision_recall(model.predict(x[cal]), y[cal], t)
-            st.precision, st.recall, n_pred = precision_recall(model.predict(x[con]), y[con], t)
+            st.calib_precision, _, _ = precision_recall(_predict(model, x[cal]), y[cal], t)
+            st.precision, st.recall, n_pred = precision_recall(_predict(model, x[con]), y[con], t)
             st.active = n_pred >= cfg.min_predicted and st.precision >= cfg.precision
 
     def log(self) -> list[dict[str, Any]]:
@@ -197,7 +202,7 @@ class OptionClassifiers:
 
     def save(self, path: Path) -> None:
         """The outcomes and counters as NPZ + JSON (models are refit from them on load)."""
-        arrays: dict[str, np.ndarray] = {}
+        arrays: dict[str, Any] = {}  # Any: numpy's stubs misread **arrays as allow_pickle
         for k in range(self.n_options):
             d = self._x[k][0].shape[0] if self._x[k] else 0
             arrays[f"x{k}"] = np.stack(self._x[k]) if self._x[k] else np.zeros((0, d))
@@ -251,7 +256,7 @@ class Preconditions:
             test = sel & held[run]
             model = _fit(obs[fit], label[fit], cfg, seed)
             acc = (
-                float(np.mean((model.predict(obs[test]) >= 0.5) == label[test]))
+                float(np.mean((_predict(model, obs[test]) >= 0.5) == label[test]))
                 if test.any()
                 else float("nan")
             )
@@ -267,7 +272,7 @@ class Preconditions:
 
     def predict(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=float).reshape(1, -1)
-        return np.array([float(m.predict(x)[0]) for m in self.models])
+        return np.array([float(_predict(m, x)[0]) for m in self.models])
 
     def save(self, directory: Path) -> None:
         directory.mkdir(parents=True, exist_ok=True)

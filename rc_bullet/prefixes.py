@@ -27,9 +27,8 @@ from typing import Any
 from rc_bullet.config import TaskConfig, to_dict
 from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
 from rc_bullet.rollout import outcome_label
-from rc_bullet.scene import SceneSpec
-from rc_bullet.sim import DiskSnapshot, SnapshotError, load_snapshot
 from rc_bullet.skills import run_plan
+from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
 from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 
 PREFIX_FORMAT = 1
@@ -56,14 +55,14 @@ class Prefix:
     def failed(self) -> bool:
         return self.snapshot is not None
 
-    def load(self) -> tuple[DiskSnapshot, SceneSpec]:
+    def load(self) -> DiskSnapshot:
         if self.snapshot is None:
             raise PrefixError(f"episode {self.index} did not fail: no state to restore")
         try:
             snap = load_snapshot(self.snapshot)
         except SnapshotError as e:
             raise PrefixError(str(e)) from None
-        return snap, snap.scene
+        return snap
 
 
 def prefix_key(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -> dict[str, Any]:

@@ -26,10 +26,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rc_bullet.config import METHODS
 from rc_bullet.files import atomic_write
 from rc_bullet.registration import task_names
 from rc_bullet.stats import mean_ci, wilson
+from rc_bullet.vocab import METHODS
 
 LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
 COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3"}

@@ -35,15 +35,15 @@ import math
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
+
+from rc_bullet.vocab import ActionKind
 
 EXPORT_FORMAT = 1
 _META = "meta_json"
 _CHECKSUM = "sha256"
-
-ActionKind = Literal["primitive", "gripper", "option"]
 
 
 class ExportError(ValueError):

@@ -1,4 +1,4 @@
-"""Procedural scenes as plain data: sampling, validation, JSON round-trip and URDF writing.
+"""Procedural scenes as plain data: sampling, validation and JSON round-trip.
 
 A :class:`SceneSpec` is the complete, simulator-independent description of one scene: the
 table, the fixtures (shelves, bins) and the movable objects (boxes, cans, bottles). It is what a
@@ -11,7 +11,8 @@ surface), x into the shelf; its open side faces -x. A bin's frame sits at the ce
 inner floor. Object positions are the centre of the object's bounding box.
 
 Geometry first: every fixture is a list of boxes, every object a primitive or a set of convex
-pieces (trimesh hulls), so collision shapes stay simple and deterministic in PyBullet.
+pieces (trimesh hulls), so collision shapes stay simple and deterministic in PyBullet;
+:mod:`rc_bullet.urdfgen` writes a spec's bodies as URDF.
 """
 
 from __future__ import annotations
@@ -19,15 +20,14 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import trimesh
-import yourdfpy
 
 from rc_bullet.config import ConfigError, SceneConfig, from_dict, to_dict
-from rc_bullet.types import Pose, rpy_to_matrix
+from rc_bullet.types import Pose
+from rc_bullet.vocab import ObjectRole
 
 FORMAT_VERSION = 1
 # the layouts sample_scene draws; a task of its own may build scenes of another layout name
@@ -142,7 +142,7 @@ class BoxObject:
     position: Vec3
     yaw: float = 0.0
     density: float = 250.0
-    role: Literal["target", "clutter"] = "target"
+    role: ObjectRole = "target"
     rgba: RGBA = (0.85, 0.25, 0.20, 1.0)
 
     @property
@@ -164,7 +164,7 @@ class CylinderObject:
     position: Vec3
     yaw: float = 0.0
     density: float = 300.0
-    role: Literal["target", "clutter"] = "target"
+    role: ObjectRole = "target"
     rgba: RGBA = (0.75, 0.75, 0.80, 1.0)
 
     @property
@@ -190,7 +190,7 @@ class BottleObject:
     position: Vec3
     yaw: float = 0.0
     density: float = 400.0
-    role: Literal["target", "clutter"] = "target"
+    role: ObjectRole = "target"
     rgba: RGBA = (0.95, 0.75, 0.15, 1.0)
 
     @property
@@ -359,7 +359,7 @@ def _solids(spec: SceneSpec) -> list[tuple[str, np.ndarray, float, float]]:
             out.append(
                 (
                     f"{f.name}[{i}]",
-                    _place(rect, pose.position[:2], f.yaw),
+                    _place(rect, (float(pose.position[0]), float(pose.position[1])), f.yaw),
                     z0 - p.size[2] / 2,
                     z0 + p.size[2] / 2,
                 )
@@ -556,76 +556,6 @@ def _sample_pick_place(rng: np.random.Generator, cfg: SceneConfig):
     return (source, target), (bread,)
 
 
-# ---------------------------------------------------------------------------------------------
-# URDF writing
-
-
-def _origin(center: Vec3, rpy: Vec3 = (0.0, 0.0, 0.0)) -> np.ndarray:
-    t = np.eye(4)
-    t[:3, :3] = rpy_to_matrix(*rpy)
-    t[:3, 3] = center
-    return t
-
-
-def _material(name: str, rgba: RGBA) -> yourdfpy.Material:
-    return yourdfpy.Material(name=f"{name}_color", color=yourdfpy.Color(rgba=np.array(rgba)))
-
-
-def _box_inertia(m: float, size: Vec3) -> np.ndarray:
-    x, y, z = size
-    return np.diag([m * (y * y + z * z) / 12, m * (x * x + z * z) / 12, m * (x * x + y * y) / 12])
-
-
-def _fixture_robot(name: str, pieces: list[BoxPiece], rgba: RGBA) -> yourdfpy.Robot:
-    mat = _material(name, rgba)
-    visuals, collisions = [], []
-    for i, p in enumerate(pieces):
-        geom = yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(p.size)))
-        visuals.append(yourdfpy.Visual(f"{name}_v{i}", _origin(p.center), geom, mat))
-        collisions.append(yourdfpy.Collision(f"{name}_c{i}", _origin(p.center), geom))
-    # mass 0: a static body in PyBullet; still a valid URDF for yourdfpy and urdfdom
-    inertial = yourdfpy.Inertial(origin=np.eye(4), mass=0.0, inertia=np.zeros((3, 3)))
-    link = yourdfpy.Link(name=name, inertial=inertial, visuals=visuals, collisions=collisions)
-    return yourdfpy.Robot(name=name, links=[link], materials=[mat])
-
-
-def _object_robot(obj: SceneObject, mesh_dir: Path) -> yourdfpy.Robot:
-    mat = _material(obj.name, obj.rgba)
-    if isinstance(obj, BoxObject):
-        geoms = [yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(obj.size)))]
-        mass = obj.density * float(np.prod(obj.size))
-        com, inertia = np.zeros(3), _box_inertia(mass, obj.size)
-    elif isinstance(obj, CylinderObject):
-        geoms = [
-            yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=obj.radius, length=obj.height))
-        ]
-        mass = obj.density * math.pi * obj.radius**2 * obj.height
-        ixx = mass * (3 * obj.radius**2 + obj.height**2) / 12
-        com, inertia = np.zeros(3), np.diag([ixx, ixx, mass * obj.radius**2 / 2])
-    else:
-        hulls = obj.hulls()
-        geoms = []
-        for i, hull in enumerate(hulls):
-            fname = f"{obj.name}_hull{i}.obj"
-            (mesh_dir / fname).write_text(trimesh.exchange.obj.export_obj(hull, header=None))
-            geoms.append(yourdfpy.Geometry(mesh=yourdfpy.Mesh(filename=fname)))
-        whole = trimesh.util.concatenate(hulls)
-        whole.density = obj.density
-        mass = float(obj.density * sum(h.volume for h in hulls))
-        com = np.asarray(whole.center_mass)
-        inertia = obj.density * sum(
-            (h.moment_inertia_frame(_origin(tuple(com))) for h in hulls), np.zeros((3, 3))
-        )
-    visuals = [yourdfpy.Visual(f"{obj.name}_v{i}", np.eye(4), g, mat) for i, g in enumerate(geoms)]
-    colls = [yourdfpy.Collision(f"{obj.name}_c{i}", np.eye(4), g) for i, g in enumerate(geoms)]
-    # rounded so that float dust (1e-21 products of inertia) does not reach the files
-    inertial = yourdfpy.Inertial(
-        origin=_origin(tuple(np.round(com, 9))), mass=round(mass, 9), inertia=np.round(inertia, 12)
-    )
-    link = yourdfpy.Link(name=obj.name, inertial=inertial, visuals=visuals, collisions=colls)
-    return yourdfpy.Robot(name=obj.name, links=[link], materials=[mat])
-
-
 def body_pose(spec: SceneSpec, name: str) -> Pose:
     """World placement (base frame) of body ``name`` as built by :func:`write_urdfs`."""
     if name == spec.table.name:
@@ -639,29 +569,3 @@ def body_pose(spec: SceneSpec, name: str) -> Pose:
 
 def is_static(spec: SceneSpec, name: str) -> bool:
     return name == spec.table.name or any(f.name == name for f in spec.fixtures)
-
-
-def write_urdfs(spec: SceneSpec, out_dir: str | Path) -> dict[str, Path]:
-    """Write one URDF per body (and mesh files) into ``out_dir``; returns name -> URDF path.
-
-    Bodies are written at the origin; :func:`body_pose` gives where to place them. The same
-    spec always gives byte-identical files. Not atomic by itself: callers write into a fresh
-    directory (a world's private temp dir, or a batch assembled aside and renamed).
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    robots = [_fixture_robot(spec.table.name, spec.table.pieces(), spec.table.rgba)]
-    robots += [_fixture_robot(f.name, f.pieces(), f.rgba) for f in spec.fixtures]
-    robots += [_object_robot(o, out) for o in spec.objects]
-    paths = {}
-    for robot in robots:
-        path = out / f"{robot.name}.urdf"
-        xml = yourdfpy.URDF(
-            robot=robot,
-            build_scene_graph=False,
-            load_meshes=False,
-            filename_handler=yourdfpy.filename_handler_null,
-        )
-        path.write_bytes(xml.write_xml_string())
-        paths[robot.name] = path
-    return paths

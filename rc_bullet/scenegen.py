@@ -16,8 +16,10 @@ from PIL import Image
 
 from rc_bullet.config import SceneConfig, SimConfig
 from rc_bullet.files import assembled_dir
-from rc_bullet.scene import LAYOUTS, Layout, SceneError, SceneSpec, sample_scene, write_urdfs
-from rc_bullet.sim import Camera, World
+from rc_bullet.scene import LAYOUTS, Layout, SceneError, SceneSpec, sample_scene
+from rc_bullet.sim import World
+from rc_bullet.types import Camera
+from rc_bullet.urdfgen import write_urdfs
 
 MANIFEST_FORMAT = 1
 

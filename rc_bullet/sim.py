@@ -10,32 +10,38 @@ PyBullet clears them after each one) and position-motor targets (which PyBullet 
 not put in its saved states). Snapshots therefore hold the physics state *and* the commands,
 the step counter and the state of every registered component (the controller's goal, ...), so a
 restore reproduces the future bit for bit. On disk a snapshot is the scene spec, a ``.bullet``
-file and JSON, with checksums; it restores in a fresh process.
+file and JSON, with checksums (:mod:`rc_bullet.snapshot`); it restores in a fresh process.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import math
 import os
 import sys
 import tempfile
 import weakref
-from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from rc_bullet.assets import RobotDescription, assista
-from rc_bullet.config import SimConfig, to_dict
-from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
-from rc_bullet.scene import SceneSpec, body_pose, is_static, write_urdfs
-from rc_bullet.types import JointState, Pose, Wrench, quat_to_matrix
+from rc_bullet.config import SimConfig
+from rc_bullet.scene import SceneSpec, body_pose, is_static
+from rc_bullet.snapshot import (
+    DiskSnapshot,
+    Snapshot,
+    SnapshotError,
+    Stateful,
+    load_snapshot,
+    scene_key,
+    write_snapshot,
+)
+from rc_bullet.types import Camera, JointState, Pose, Wrench, quat_to_matrix
+from rc_bullet.urdfgen import write_urdfs
 
 
 @contextlib.contextmanager
@@ -63,66 +69,8 @@ with _native_stdout_silenced():
     from pybullet_utils import bullet_client
 
 
-SNAPSHOT_FORMAT = 1
-_SNAPSHOT_FILES = ("scene.json", "state.bullet", "python_state.json")
-
-
 class SimError(RuntimeError):
     """The simulator was asked for something impossible; the message names the problem."""
-
-
-class SnapshotError(ValueError):
-    """A snapshot does not belong to this world, or its files are missing or corrupt."""
-
-
-class Stateful(Protocol):
-    """A component whose Python-side state must travel with physics snapshots."""
-
-    def get_state(self) -> dict[str, Any]: ...
-
-    def set_state(self, state: dict[str, Any]) -> None: ...
-
-
-def scene_key(scene: SceneSpec, robot: RobotDescription, cfg: SimConfig) -> str:
-    """Identity of a world's structure: snapshots restore only into a world with the same key."""
-    h = hashlib.sha256()
-    h.update(scene.to_json().encode())
-    h.update(robot.urdf.read_bytes())
-    h.update(json.dumps(to_dict(cfg), sort_keys=True).encode())
-    return h.hexdigest()[:16]
-
-
-@dataclass
-class Snapshot:
-    """An in-memory snapshot of a :class:`World`; its PyBullet state is freed when dropped."""
-
-    key: str
-    scene_name: str
-    state_id: int
-    python_state: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class DiskSnapshot:
-    """A snapshot read back from disk by :func:`load_snapshot` (checksums verified)."""
-
-    key: str
-    scene: SceneSpec
-    bullet_file: Path
-    python_state: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A pinhole camera looking at ``target`` (m) from ``distance`` (m), yaw/pitch in degrees."""
-
-    target: tuple[float, float, float] = (0.45, 0.05, 0.2)
-    distance: float = 1.6
-    yaw: float = -40.0
-    pitch: float = -25.0
-    fov: float = 50.0
-    width: int = 480
-    height: int = 360
 
 
 class World:
@@ -180,8 +128,8 @@ class World:
         rid = self._load(desc.urdf, "robot", fixed=True)
         robot_name = self._register(rid)
         self.robot = robot_name
-        for j in (*desc.arm_joints, *desc.finger_joints, desc.ft_joint):
-            self.joint(robot_name, j)  # fail early on a description that does not match
+        for name in (*desc.arm_joints, *desc.finger_joints, desc.ft_joint):
+            self.joint(robot_name, name)  # fail early on a description that does not match
         arm = [self.joint(robot_name, j) for j in desc.arm_joints]
         fingers = [self.joint(robot_name, j) for j in desc.finger_joints]
         for j in range(c.getNumJoints(rid)):
@@ -302,7 +250,8 @@ class World:
 
     def joint(self, body: str, name: str) -> int:
         """Index of joint ``name`` of ``body``."""
-        joints = self._joints[body] if body in self._joints else self.body(body)
+        self.body(body)  # an unknown body is named with the known ones
+        joints = self._joints.get(body, {})
         try:
             return joints[name]
         except KeyError:
@@ -312,7 +261,8 @@ class World:
 
     def link(self, body: str, name: str) -> int:
         """Index of link ``name`` of ``body`` (-1 for the base link)."""
-        links = self._links[body] if body in self._links else self.body(body)
+        self.body(body)
+        links = self._links.get(body, {})
         try:
             return links[name]
         except KeyError:
@@ -587,22 +537,13 @@ class World:
         out = Path(out_dir)
         if out.exists():
             raise SnapshotError(f"{out} already exists; refusing to overwrite a snapshot")
-        with assembled_dir(out) as tmp:
-            (tmp / "scene.json").write_text(self.scene.to_json())
-            self._client.saveBullet(str(tmp / "state.bullet"))
-            (tmp / "python_state.json").write_text(
-                json.dumps(self._python_state(), sort_keys=True, indent=1)
-            )
-            meta = {
-                "format_version": SNAPSHOT_FORMAT,
-                "key": self.key,
-                "scene": self.scene.name,
-                "sha256": {f: sha256_file(tmp / f) for f in _SNAPSHOT_FILES},
-            }
-            (tmp / "snapshot.json").write_text(json.dumps(meta, sort_keys=True, indent=1))
-            for f in (*_SNAPSHOT_FILES, "snapshot.json"):
-                with open(tmp / f, "rb") as fh:
-                    os.fsync(fh.fileno())
+        write_snapshot(
+            out,
+            self.key,
+            self.scene,
+            self._python_state(),
+            lambda path: self._client.saveBullet(str(path)),
+        )
         self.restore(load_snapshot(out))  # continue from what a fresh process will see
         return out
 
@@ -637,77 +578,6 @@ def _remove_state(world_ref: weakref.ref, state_id: int) -> None:
             pass
 
 
-def load_snapshot(path: str | Path) -> DiskSnapshot:
-    """Read and verify a snapshot directory written by :meth:`World.save_to_disk`.
-
-    Raises :class:`SnapshotError` naming the file that is missing, truncated or altered.
-    """
-    path = Path(path)
-    meta = read_checked_manifest(
-        path / "snapshot.json",
-        SNAPSHOT_FORMAT,
-        SnapshotError,
-        "snapshot directory",
-        _SNAPSHOT_FILES,
-    )
-    from rc_bullet.scene import SceneError, SceneSpec
-
-    try:
-        scene = SceneSpec.from_json((path / "scene.json").read_text())
-    except SceneError as e:
-        raise SnapshotError(f"{path / 'scene.json'}: {e}") from None
-    python_state = json.loads((path / "python_state.json").read_text())
-    return DiskSnapshot(str(meta["key"]), scene, path / "state.bullet", python_state)
-
-
-class WorldPool:
-    """Worlds kept alive per scene so that a reset into another scene's snapshot is a
-    ``restoreState`` (microseconds) instead of a rebuild (tens of milliseconds).
-
-    At most ``max_worlds`` worlds are kept; the least recently used one is closed first.
-    """
-
-    def __init__(
-        self,
-        cfg: SimConfig | None = None,
-        robot: RobotDescription | None = None,
-        max_worlds: int = 64,
-    ) -> None:
-        if max_worlds < 1:
-            raise ValueError("max_worlds must be >= 1")
-        self.cfg = cfg or SimConfig()
-        self.robot = robot or assista()
-        self.max_worlds = max_worlds
-        self._worlds: OrderedDict[str, World] = OrderedDict()
-        self.builds = 0
-
-    def get(self, scene: SceneSpec) -> World:
-        """The pooled world of ``scene``, built on first use."""
-        key = scene_key(scene, self.robot, self.cfg)
-        world = self._worlds.get(key)
-        if world is None:
-            world = World(scene, self.cfg, self.robot)
-            self.builds += 1
-            self._worlds[key] = world
-            while len(self._worlds) > self.max_worlds:
-                _, old = self._worlds.popitem(last=False)
-                old.close()
-        self._worlds.move_to_end(key)
-        return world
-
-    def close(self) -> None:
-        for w in self._worlds.values():
-            w.close()
-        self._worlds.clear()
-
-
-def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float:
-    """Largest absolute difference between two :func:`physics_state` records (0.0 = equal)."""
-    if a.keys() != b.keys():
-        raise ValueError("states of different worlds")
-    return max((float(np.max(np.abs(a[k] - b[k]))) if a[k].size else 0.0) for k in a)
-
-
 def physics_state(world: World) -> dict[str, np.ndarray]:
     """Every body's base pose and velocity and every joint's position and velocity."""
     c = world._client
@@ -723,17 +593,4 @@ def physics_state(world: World) -> dict[str, np.ndarray]:
     return out
 
 
-__all__ = [
-    "Camera",
-    "DiskSnapshot",
-    "SimError",
-    "Snapshot",
-    "SnapshotError",
-    "World",
-    "WorldPool",
-    "load_snapshot",
-    "max_state_difference",
-    "physics_state",
-    "read_checked_manifest",
-    "scene_key",
-]
+__all__ = ["SimError", "World", "physics_state"]

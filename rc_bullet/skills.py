@@ -17,12 +17,14 @@ Phases:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from rc_bullet.types import PlanResult, Pose, SkillOutcome, rotation_angle, slerp
+from rc_bullet.vocab import SkillStatus
 
 if TYPE_CHECKING:
     from rc_bullet.tasks.base import Task
@@ -54,21 +56,37 @@ Phase = Move | Grip | Wait
 
 
 class Skill(Protocol):
-    """A nominal skill: a name, phases computed from the observation, a sub-goal test."""
+    """A nominal skill: a name, phases computed from the observation, a sub-goal test.
+
+    ``task`` is the task whose plan holds the skill (typed ``Any``: each task's skills take
+    its own subclass of :class:`Task`)."""
 
     name: str
 
-    def phases(self, task: Task) -> list[Phase]: ...
+    def phases(self, task: Any) -> list[Phase]: ...
 
-    def achieved(self, task: Task) -> bool: ...
+    def achieved(self, task: Any) -> bool: ...
 
 
 GRIP_TOLERANCE = 0.001  # m per finger: a Grip phase whose fingers are this close is done
 
 
 class _Stop(Exception):
-    def __init__(self, status: str) -> None:
+    def __init__(self, status: SkillStatus) -> None:
         self.status = status
+
+
+def keep_orientation(task: Task, position: Any) -> Pose:
+    """A TCP goal at ``position`` (m, world) with the hand's current commanded orientation:
+    the skills never re-align the hand, so an orientation a recovery chose persists."""
+    return Pose(np.asarray(position, dtype=float), task.controller.goal.quat)
+
+
+def interpolate(a: Pose, b: Pose, fractions: Iterable[float]) -> Iterator[Pose]:
+    """The poses at ``fractions`` of the way from ``a`` to ``b``: positions interpolated
+    linearly, orientations by slerp (the goal path of a move)."""
+    for s in fractions:
+        yield Pose(a.position + (b.position - a.position) * s, slerp(a.quat, b.quat, s))
 
 
 def run_skill(task: Task, skill: Skill) -> SkillOutcome:
@@ -95,11 +113,8 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
                 turn = rotation_angle(a.rotation, b.rotation)
                 speed = phase.speed or cfg.speed
                 n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
-                for k in range(1, n + 1):
-                    s = k / n
-                    ctl.set_goal(
-                        Pose(a.position + (b.position - a.position) * s, slerp(a.quat, b.quat, s))
-                    )
+                for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
+                    ctl.set_goal(pose)
                     tick()
                 ctl.set_goal(b)
                 for _ in range(cfg.settle_steps):
@@ -119,7 +134,7 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
             else:
                 for _ in range(phase.steps):
                     tick()
-        status = "goal" if task.goal_reached() else "done"
+        status: SkillStatus = "goal" if task.goal_reached() else "done"
     except _Stop as stop:
         status = stop.status
     task.set_skill("")
@@ -179,6 +194,8 @@ __all__ = [
     "Phase",
     "Skill",
     "Wait",
+    "interpolate",
+    "keep_orientation",
     "primitive_target",
     "run_plan",
     "run_skill",

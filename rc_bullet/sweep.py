@@ -28,6 +28,7 @@ from typing import Any
 
 from rc_bullet.config import TrainConfig
 from rc_bullet.progress import Progress
+from rc_bullet.vocab import Method
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,7 @@ def discover_job(task: str, failures: int, seed: int, out: str) -> dict[str, Any
 def plan_jobs(
     root: str | Path,
     tasks: Sequence[str],
-    methods: Sequence[str],
+    methods: Sequence[Method],
     seeds: Sequence[int],
     timesteps: int,
     episodes: int,
@@ -150,7 +151,7 @@ def _worker_init() -> None:
 def sweep(
     root: str | Path,
     tasks: Sequence[str],
-    methods: Sequence[str],
+    methods: Sequence[Method],
     seeds: Sequence[int],
     timesteps: int,
     episodes: int = 200,

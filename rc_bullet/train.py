@@ -31,17 +31,18 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 from rc_bullet.config import TrainConfig, load_yaml, to_dict
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
-from rc_bullet.evaluate import MODES, TASK_FILE, Policy, check_run_version, score_records
+from rc_bullet.evaluate import TASK_FILE, Policy, check_run_version, score_records
 from rc_bullet.files import atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
 from rc_bullet.progress import Progress
 from rc_bullet.tasks import TASK_CLASSES
+from rc_bullet.vocab import METHOD_MODES
 
 RESULT = "result.json"
 # TrainConfig fields a resume may change: the budget, and what affects speed only
@@ -61,9 +62,10 @@ def _save_config(cfg: TrainConfig, out: Path) -> None:
     atomic_write(out / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())
 
 
-class _Run(BaseCallback):
-    """Counts simulated control steps, stops PPO at the budget, logs each rollout, refits the
-    Lazy RC classifiers, scores the learning curve and writes checkpoints."""
+class _Count(BaseCallback):
+    """Counts simulated control steps from ``info`` and stops PPO at the budget; at each
+    rollout's end refits the Lazy RC classifiers and logs the rollout (progress.jsonl,
+    TensorBoard)."""
 
     def __init__(self, trainer: Trainer) -> None:
         super().__init__()
@@ -90,10 +92,6 @@ class _Run(BaseCallback):
                     self.real_successes += bool(info["is_success"])
         if t.pbar is not None:
             t.pbar.update_to(t.sim_steps)
-        if t.sim_steps >= t.next_eval:
-            t.score()
-        if t.sim_steps >= t.next_checkpoint:
-            t.checkpoint()
         return t.sim_steps < t.cfg.timesteps
 
     def _on_rollout_end(self) -> None:
@@ -126,6 +124,32 @@ class _Run(BaseCallback):
         self._reset_rollout()
 
 
+class _Score(BaseCallback):
+    """A learning-curve point every ``eval_every`` control steps."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        super().__init__()
+        self.t = trainer
+
+    def _on_step(self) -> bool:
+        if self.t.sim_steps >= self.t.next_eval:
+            self.t.score()
+        return True
+
+
+class _Checkpoint(BaseCallback):
+    """A resumable checkpoint every ``checkpoint_every`` control steps."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        super().__init__()
+        self.t = trainer
+
+    def _on_step(self) -> bool:
+        if self.t.sim_steps >= self.t.next_checkpoint:
+            self.t.checkpoint()
+        return True
+
+
 class Trainer:
     """One training run (see the module docstring for what it writes)."""
 
@@ -139,7 +163,7 @@ class Trainer:
             raise ValueError(
                 f"{cfg.failures} is a {self.dataset.task_name!r} dataset, not {cfg.task!r}"
             )
-        self.mode = MODES[cfg.method]
+        self.mode = METHOD_MODES[cfg.method]
         self.sim_steps = 0
         self.curve: list[dict[str, float]] = []
         self.next_eval = 0
@@ -157,7 +181,7 @@ class Trainer:
     def _setup(self) -> None:
         cfg = self.cfg
         torch.set_num_threads(cfg.torch_threads)
-        n_skills = len(self.dataset.manifest["skill_names"])
+        n_skills = len(TASK_CLASSES[cfg.task].skill_names)
         if cfg.method == "lazy-rc":
             rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(1,)))
             self.oracle = OptionClassifiers(n_skills, cfg.lazy, rng, seed=cfg.seed)
@@ -191,7 +215,7 @@ class Trainer:
             )
 
         self.venv = DummyVecEnv([make(i) for i in range(n_envs)])
-        self.n_options = len(TASK_CLASSES[cfg.task].skill_names) if self.mode == "rc" else 0
+        self.n_options = n_skills if self.mode == "rc" else 0
         self.eval_env = RecoveryEnv(
             cfg.task, self.dataset, "test", self.mode, cfg.env, cfg.max_worlds
         )
@@ -316,7 +340,8 @@ class Trainer:
             if self.sim_steps < cfg.timesteps:
                 model.learn(
                     total_timesteps=10**9,
-                    callback=_Run(self),
+                    # in this order: the counts the others read come first
+                    callback=CallbackList([_Count(self), _Score(self), _Checkpoint(self)]),
                     reset_num_timesteps=not resume,
                     tb_log_name="ppo",
                 )

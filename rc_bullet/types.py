@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from rc_bullet.vocab import FailureType, SkillStatus, TransitionKind
 
-def _vec(x: object, n: int, name: str) -> np.ndarray:
+
+def _vec(x: Any, n: int, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=float).reshape(-1)
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} entries, got shape {np.shape(x)}")
@@ -201,13 +203,13 @@ class JointState(NamedTuple):
 class FailureEvent(NamedTuple):
     """What the failure detector saw when it stopped the robot.
 
-    ``type`` is one of :data:`rc_bullet.detect.FAILURE_TYPES`; ``skill`` names the skill that
+    ``type`` is one of :data:`rc_bullet.vocab.FAILURE_TYPES`; ``skill`` names the skill that
     was running ("" outside a skill, e.g. during a recovery primitive); ``control_step`` counts
     control steps since the episode began; ``detail`` is a human-readable measurement;
     ``contacts`` names the scene bodies the robot touched when it fired (sorted).
     """
 
-    type: str
+    type: FailureType
     skill: str
     control_step: int
     detail: str
@@ -222,7 +224,7 @@ class SkillOutcome(NamedTuple):
     """
 
     skill: str
-    status: str
+    status: SkillStatus
     steps: int
 
 
@@ -247,7 +249,7 @@ class Transition(NamedTuple):
     reward: float
     terminated: bool
     truncated: bool
-    kind: str
+    kind: TransitionKind
     success: bool
     sim_steps: int
     failure: FailureEvent | None
@@ -262,3 +264,16 @@ class RecoveryResult(NamedTuple):
     sim_steps: int
     actions: tuple[int, ...]
     failure: str
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera looking at ``target`` (m) from ``distance`` (m), yaw/pitch in degrees."""
+
+    target: tuple[float, float, float] = (0.45, 0.05, 0.2)
+    distance: float = 1.6
+    yaw: float = -40.0
+    pitch: float = -25.0
+    fov: float = 50.0
+    width: int = 480
+    height: int = 360

@@ -21,9 +21,9 @@ from rc_bullet.config import EnvConfig
 from rc_bullet.envs import RecoveryMDP, run_recovery
 from rc_bullet.files import atomic_write, umask_mode
 from rc_bullet.rollout import episode_rng, outcome_label
-from rc_bullet.sim import Camera
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import Task
+from rc_bullet.types import Camera
 
 
 def record_episode(
@@ -55,7 +55,7 @@ _COLORS = {"nominal": (255, 255, 255), "failure": (255, 80, 60), "policy": (255,
            "success": (90, 230, 90), "fail": (255, 80, 60)}  # fmt: skip
 
 
-def _font(height: int) -> ImageFont.ImageFont:
+def _font(height: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
     try:
         return ImageFont.load_default(size=max(10, height // 22))
     except TypeError:  # Pillow < 10.1 has only the fixed bitmap font

@@ -48,10 +48,10 @@ def test_discovery_is_deterministic_and_round_trips(dataset, tmp_path):
 def test_restored_failure_replays_like_the_original(dataset):
     out, _ = dataset
     rec = FailureDataset(out).records[0]
-    scene, snap = rec.load()
+    snap = rec.load()
     with make_task("shelf") as a, make_task("shelf") as b:
         for t in (a, b):
-            t.restore(snap, scene)
+            t.restore(snap)
             assert t.failure is not None and t.failure.type == rec.type
         for _ in range(30):
             a.control_step()

@@ -4,9 +4,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import rc_bullet.envs as envs
+from rc_bullet import discovery
 from rc_bullet.envs import ENV_IDS, RecoveryEnv
-from rc_bullet.sim import max_state_difference, physics_state
+from rc_bullet.sim import physics_state
+from rc_bullet.snapshot import max_state_difference
 
 SAFE = [0, 1, 2, 3]  # +x, -x, +y, -y: small moves
 
@@ -132,11 +133,11 @@ def test_lazy_oracle_skips_the_rollout(datasets):
 
 def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("RC_BULLET_CACHE", str(tmp_path))
-    monkeypatch.setattr(envs, "DEFAULT_FAILURES", 2)
+    monkeypatch.setattr(discovery, "DEFAULT_FAILURES", 2)
     env = gym.make("rc_bullet/ShelfRecovery-v1")
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
-    path = envs.default_failures("shelf")
+    path = discovery.default_failures("shelf")
     stamp = (path / "manifest.json").stat().st_mtime_ns
     env.close()
     env = gym.make("rc_bullet/ShelfRecovery-v1")

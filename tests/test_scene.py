@@ -19,10 +19,10 @@ from rc_bullet.scene import (
     Shelf,
     sample_scene,
     validate,
-    write_urdfs,
 )
 from rc_bullet.scenegen import generate_scenes, load_manifest
 from rc_bullet.sim import World
+from rc_bullet.urdfgen import write_urdfs
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = [(layout, "box") for layout in LAYOUTS] + [("shelf", "can"), ("shelf", "bottle")]

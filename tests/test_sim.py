@@ -9,15 +9,8 @@ import pytest
 
 from rc_bullet.config import SimConfig
 from rc_bullet.control import ArmController
-from rc_bullet.sim import (
-    SimError,
-    SnapshotError,
-    World,
-    WorldPool,
-    load_snapshot,
-    max_state_difference,
-    physics_state,
-)
+from rc_bullet.sim import SimError, World, physics_state
+from rc_bullet.snapshot import SnapshotError, load_snapshot, max_state_difference
 from rc_bullet.types import Pose
 
 
@@ -91,7 +84,8 @@ def test_disk_snapshot_restores_bit_identically_in_a_fresh_process(cluttered_sce
 import json, sys
 import numpy as np
 from rc_bullet.control import ArmController
-from rc_bullet.sim import World, load_snapshot, physics_state
+from rc_bullet.sim import World, physics_state
+from rc_bullet.snapshot import load_snapshot
 snap = load_snapshot({str(path)!r})
 world = World(snap.scene)
 ctl = ArmController(world)
@@ -136,11 +130,10 @@ def test_corrupt_or_missing_snapshot_files_are_named(shelf_scene, tmp_path):
         load_snapshot(tmp_path)
 
 
-def test_pool_resets_into_other_scenes_exactly(shelf_scene, cluttered_scene):
-    pool = WorldPool()
+def test_worlds_kept_alive_reset_into_their_snapshots_exactly(shelf_scene, cluttered_scene):
     snaps, refs = {}, {}
     for scene in (shelf_scene, cluttered_scene):
-        world = pool.get(scene)
+        world = World(scene)
         ctl = ArmController(world)
         ctl.step(2)
         snaps[scene.name + scene.layout] = (world, ctl, world.save())
@@ -149,8 +142,8 @@ def test_pool_resets_into_other_scenes_exactly(shelf_scene, cluttered_scene):
         world, ctl, snap = snaps[key]
         world.restore(snap)
         assert _max_diff(refs[key], _run(world, ctl, 3)) == 0.0
-    assert pool.builds == 2
-    pool.close()
+    for world, _, _ in snaps.values():
+        world.close()
 
 
 def test_wrist_wrench_and_contact_forces(shelf_scene):

@@ -8,8 +8,9 @@ import pytest
 from rc_bullet.config import ConfigError, SceneConfig, TaskConfig
 from rc_bullet.registration import task_names
 from rc_bullet.rollout import episode_rng
-from rc_bullet.sim import max_state_difference, physics_state
+from rc_bullet.sim import physics_state
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan, run_skill
+from rc_bullet.snapshot import SnapshotError, max_state_difference
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose
 
@@ -55,7 +56,7 @@ def test_plan_suffixes_run_from_any_state(name):
         snap = task.save()
         full = run_plan(task, 1)  # the rest of the plan from here: an RC nominal option
         assert full.success and [o.skill for o in full.outcomes] == list(task.skill_names[1:])
-        task.restore(snap, task.scene)
+        task.restore(snap)
         last = run_plan(task, len(task.skill_names) - 1)  # skip straight to the last skill
         assert not last.success
         with pytest.raises(IndexError, match="out of range"):
@@ -111,7 +112,7 @@ def test_task_state_travels_with_snapshots(name):
         for _ in range(45):  # crosses two noise resamplings
             task.control_step()
             ref.append((task.observation(), physics_state(task.world)))
-        task.restore(snap, task.scene)
+        task.restore(snap)
         for obs, phys in ref:
             task.control_step()
             np.testing.assert_array_equal(task.observation(), obs)
@@ -231,3 +232,19 @@ def test_failures_name_the_bodies_touched():
     assert n_failed > 0  # episode 10 of seed 0 puts a finger on the source bin wall
     assert summary["failure_contacts"].get("source_bin", 0) >= 1
     assert all(v <= n_failed for v in summary["failure_contacts"].values())
+
+
+def test_task_keeps_worlds_per_scene_and_refuses_a_snapshot_of_a_dropped_one():
+    with make_task("shelf", NOISE_FREE, max_worlds=2) as task:
+        snaps = []
+        for i in range(3):
+            task.reset(episode_rng(i, 0))
+            snaps.append((task.save(), task.observation()))
+        assert task.builds == 3
+        snap, obs = snaps[2]
+        np.testing.assert_array_equal(task.restore(snap), obs)
+        snap, obs = snaps[1]  # kept: a restore, no rebuild
+        np.testing.assert_array_equal(task.restore(snap), obs)
+        assert task.builds == 3
+        with pytest.raises(SnapshotError, match="no longer kept"):
+            task.restore(snaps[0][0])  # its world was closed to keep two

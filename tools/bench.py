@@ -22,7 +22,8 @@ import numpy as np
 from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import sample_scene
-from rc_bullet.sim import World, WorldPool, max_state_difference, physics_state
+from rc_bullet.sim import World, physics_state
+from rc_bullet.snapshot import max_state_difference
 from rc_bullet.types import Pose
 
 
@@ -86,10 +87,10 @@ def bench_reset(repeats: int) -> dict:
         sample_scene(rng, layout, name=f"s{i}")
         for i, layout in enumerate(("shelf", "cluttered-shelf", "pick-place", "shelf"))
     ]
-    pool = WorldPool()
+    worlds = {}  # kept alive, one per scene, as a Task keeps them
     snaps, refs = [], []
     for spec in specs:
-        world = pool.get(spec)
+        world = worlds[spec.name] = World(spec)
         ctl = ArmController(world)
         ctl.set_goal(Pose(ctl.goal.position + np.array([0.05, 0.05, -0.1]), ctl.goal.quat))
         ctl.step(5)
@@ -100,7 +101,7 @@ def bench_reset(repeats: int) -> dict:
     for i in range(repeats):
         spec, snap = snaps[i % len(snaps)]  # always a different scene than the last reset
         t = time.perf_counter()
-        world = pool.get(spec)
+        world = worlds[spec.name]
         world.restore(snap)
         pooled.append(time.perf_counter() - t)
         world.components["controller"].step(2)
@@ -112,7 +113,8 @@ def bench_reset(repeats: int) -> dict:
         ArmController(fresh)
         rebuilt.append(time.perf_counter() - t)
         fresh.close()
-    pool.close()
+    for world in worlds.values():
+        world.close()
     p, r = statistics.median(pooled) * 1e3, statistics.median(rebuilt) * 1e3
     return {
         "pooled_reset_ms_median": p,

@@ -19,10 +19,11 @@ import numpy as np
 
 from rc_bullet.config import EnvConfig, TaskConfig, from_dict
 from rc_bullet.envs import RecoveryMDP
-from rc_bullet.evaluate import MODES, eval_rng
+from rc_bullet.evaluate import eval_rng
 from rc_bullet.prefixes import simulate_prefixes
 from rc_bullet.runtime import Recoverer, RecoveryAction
 from rc_bullet.tasks import TASK_CLASSES, make_task
+from rc_bullet.vocab import METHOD_MODES
 
 
 def execute(mdp: RecoveryMDP, action: RecoveryAction):
@@ -46,7 +47,7 @@ def deploy(export: str, episodes: int, seed: int) -> dict:
             if noise_seed is None:
                 continue
             task.begin_recovery(np.random.default_rng(noise_seed))
-            mdp = RecoveryMDP(task, env_cfg, MODES[rec.method])
+            mdp = RecoveryMDP(task, env_cfg, METHOD_MODES[rec.method])
             rec.reset()
             steps, actions = 0, []
             while True:

@@ -98,10 +98,10 @@ def floor(task_name: str, episodes: int, seed: int) -> dict:
                 continue
             kind = result.failure.type
             failures[kind] += 1
-            snap, scene = task.save(), task.scene
+            snap = task.save()
             noise_seed = int(rng.integers(2**63))
             for name, (mode, make_act) in policies.items():
-                task.restore(snap, scene)
+                task.restore(snap)
                 task.begin_recovery(np.random.default_rng(noise_seed))
                 ok = run_recovery(RecoveryMDP(task, None, mode), make_act()).success
                 recovered[name][kind] += int(ok)

@@ -10,6 +10,7 @@ registered world component, so snapshots restore it with the physics.
 from __future__ import annotations
 
 import dataclasses
+import typing
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,9 +23,11 @@ from rc_bullet.control import ArmController
 from rc_bullet.detect import FailureDetector
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import Layout, SceneSpec, sample_scene
-from rc_bullet.sim import Camera, DiskSnapshot, Snapshot, World
+from rc_bullet.sim import World
 from rc_bullet.skills import Skill
-from rc_bullet.types import FailureEvent, Pose
+from rc_bullet.snapshot import DiskSnapshot, Snapshot, SnapshotError
+from rc_bullet.types import Camera, FailureEvent, Pose
+from rc_bullet.vocab import FailureType
 
 ObsField = tuple[str, int, str]  # name, size, unit
 
@@ -64,15 +67,16 @@ class Task:
 
     def __init__(self, cfg: TaskConfig | None = None, max_worlds: int = 1) -> None:
         cfg = cfg or TaskConfig()
-        det = cfg.detector
-        if det.force_threshold is None:
-            det = dataclasses.replace(det, force_threshold=self.default_force_threshold)
+        threshold = cfg.detector.force_threshold
+        threshold = self.default_force_threshold if threshold is None else threshold
+        det = dataclasses.replace(cfg.detector, force_threshold=threshold)
         noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
         yaw = cfg.obs_yaw_noise_std
         yaw = self.default_yaw_noise_std if yaw is None else yaw
         self.cfg = dataclasses.replace(
             cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw
         )
+        self.force_threshold = float(threshold)  # N, the detector's collision level
         if self.Params is None:
             if cfg.params:
                 raise ConfigError(f"task {self.name!r} takes no params, got {sorted(cfg.params)}")
@@ -141,14 +145,26 @@ class Task:
         if scene is None:
             scene = self.sample_scene(rng)
         self._attach(scene)
-        self.world.restore(self._slot.pristine)
+        self.world.restore(self._active.pristine)
         self._clear_episode_state(np.random.default_rng(rng.integers(2**63)))
         self.detector.rearm()
         return self.observation()
 
-    def restore(self, snapshot: Snapshot | DiskSnapshot, scene: SceneSpec) -> np.ndarray:
-        """Return exactly to a recorded state of ``scene`` (physics and Python-side state)."""
-        self._attach(scene)
+    def restore(self, snapshot: Snapshot | DiskSnapshot) -> np.ndarray:
+        """Return exactly to a saved state (physics and Python-side state). A snapshot read
+        from disk carries its scene (the world is built unless one is kept); one in memory
+        belongs to a world this task keeps."""
+        if isinstance(snapshot, DiskSnapshot):
+            self._attach(snapshot.scene)
+        else:
+            slot = self._slots.get(snapshot.key)
+            if slot is None:
+                raise SnapshotError(
+                    f"snapshot of scene {snapshot.scene_name!r}: its world is no longer kept"
+                    f" (max_worlds={self.max_worlds})"
+                )
+            self._slots.move_to_end(snapshot.key)
+            self._slot = slot
         self.world.restore(snapshot)
         return self.observation()
 
@@ -195,7 +211,7 @@ class Task:
             ctl,
             self.target_name(scene),
             self.clutter_names(scene),
-            float(cfg.detector.force_threshold),
+            self.force_threshold,
             cfg.detector,
         )
         world.register("task", self)
@@ -289,7 +305,7 @@ class Task:
         """f_goal on the true (simulated) state."""
         raise NotImplementedError
 
-    def _observe(self) -> list[np.ndarray]:
+    def _observe(self) -> list[np.ndarray | float]:
         raise NotImplementedError
 
     def observation(self) -> np.ndarray:
@@ -319,7 +335,7 @@ class Task:
         """The target's position as the robot perceives it (m): truth plus the current noise."""
         return self.target_pose().position + self._noise
 
-    def robot_observation(self) -> list[np.ndarray]:
+    def robot_observation(self) -> list[np.ndarray | float]:
         """TCP position (m), TCP rotation as its first two columns (6), finger opening (m)."""
         tcp = self.controller.tcp_pose()
         return [tcp.position, tcp.rotation[:, :2].T.ravel(), self.controller.gripper_opening()]
@@ -347,7 +363,9 @@ class Task:
         self.failure = (
             None
             if f is None
-            else FailureEvent(str(f[0]), str(f[1]), int(f[2]), str(f[3]), tuple(f[4]))
+            else FailureEvent(
+                typing.cast(FailureType, str(f[0])), str(f[1]), int(f[2]), str(f[3]), tuple(f[4])
+            )
         )
         self._noise = np.array(state["noise"], dtype=float)
         self._yaw_noise = float(state.get("yaw_noise", 0.0))

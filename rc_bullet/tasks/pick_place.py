@@ -18,10 +18,9 @@ import math
 import numpy as np
 
 from rc_bullet.scene import Bin
-from rc_bullet.sim import Camera
 from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Pose
+from rc_bullet.types import Camera, Pose
 
 HOVER = 0.05  # m: GoToGrasp stops the TCP this far above the grasp point
 SAFE_Z = 0.20  # m: TCP height for carrying (the bread clears the bin walls)
@@ -165,7 +164,7 @@ class PickPlaceTask(Task):
             return False
         return not any(o == "bread" for _, o, _, _ in self.world.contacts(self.world.robot))
 
-    def _observe(self) -> list[np.ndarray]:
+    def _observe(self) -> list[np.ndarray | float]:
         bread = self.observed_target_pose()
         tcp = self.controller.tcp_pose()
         return [

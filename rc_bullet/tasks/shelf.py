@@ -25,10 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from rc_bullet.scene import Shelf
-from rc_bullet.sim import Camera
-from rc_bullet.skills import Grip, Move, Phase, Skill
+from rc_bullet.skills import Grip, Move, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Pose
+from rc_bullet.types import Camera
 
 # TCP along +x, fingers along world y: the side grasp of the start posture
 SIDE_GRASP = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
@@ -53,11 +52,6 @@ GOAL_TILT = np.radians(11.0)
 GOAL_RETRACTED = 0.15
 
 
-def _keep(task: Task, p: np.ndarray) -> Pose:
-    """``p`` (m, world) at the hand's current commanded orientation."""
-    return Pose(np.asarray(p, dtype=float), task.controller.goal.quat)
-
-
 class ShelfPick:
     """Go to the observed target (the only skill that reads the estimate), close, lift.
     Sub-goal: held and lifted."""
@@ -69,10 +63,10 @@ class ShelfPick:
         grasp = np.array([x - task.target_size[0] / 2 + GRASP_DEPTH, y, z])
         return [
             Grip(task.world.robot_desc.gripper_open),
-            Move(_keep(task, grasp - [PREGRASP, 0.0, 0.0])),
-            Move(_keep(task, grasp), APPROACH_SPEED),
+            Move(keep_orientation(task, grasp - [PREGRASP, 0.0, 0.0])),
+            Move(keep_orientation(task, grasp), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_closed),
-            Move(_keep(task, grasp + np.array([0.0, 0.0, LIFT])), APPROACH_SPEED),
+            Move(keep_orientation(task, grasp + np.array([0.0, 0.0, LIFT])), APPROACH_SPEED),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
@@ -91,9 +85,9 @@ class ShelfMove:
         pre = task.place_tcp() - [PLACE_IN, 0.0, 0.0]
         back = pre[0] - TRAVERSE_BACK  # up and back first: the box clears the shelf's walls
         return [
-            Move(_keep(task, [min(cur[0], back), cur[1], pre[2]])),
-            Move(_keep(task, [back, pre[1], pre[2]])),
-            Move(_keep(task, pre)),
+            Move(keep_orientation(task, [min(cur[0], back), cur[1], pre[2]])),
+            Move(keep_orientation(task, [back, pre[1], pre[2]])),
+            Move(keep_orientation(task, pre)),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
@@ -113,10 +107,10 @@ class ShelfPlace:
         inside = start + np.array([PLACE_IN, 0.0, 0.0])
         down = inside - [0.0, 0.0, PLACE_DOWN]
         return [
-            Move(_keep(task, inside), APPROACH_SPEED),
-            Move(_keep(task, down), APPROACH_SPEED),
+            Move(keep_orientation(task, inside), APPROACH_SPEED),
+            Move(keep_orientation(task, down), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
-            Move(_keep(task, down - [RETRACT, 0.0, 0.0])),
+            Move(keep_orientation(task, down - [RETRACT, 0.0, 0.0])),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
@@ -201,7 +195,7 @@ class ShelfTask(Task):
             o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)
         )
 
-    def _observe(self) -> list[np.ndarray]:
+    def _observe(self) -> list[np.ndarray | float]:
         return [
             *self.robot_observation(),
             self.observed_target_position(),
@@ -227,7 +221,7 @@ class ClutteredShelfTask(ShelfTask):
             extra += [(f"clutter{k}_position", 3, "m, world frame"), (f"clutter{k}_tilt", 1, "rad")]
         return (*super().obs_fields, *extra)
 
-    def _observe(self) -> list[np.ndarray]:
+    def _observe(self) -> list[np.ndarray | float]:
         from rc_bullet.detect import tilt
 
         out = super()._observe()

@@ -24,10 +24,9 @@ import numpy as np
 
 from rc_bullet.config import TaskConfig
 from rc_bullet.scene import BoxObject, SceneSpec, Table, validate
-from rc_bullet.sim import Camera
-from rc_bullet.skills import Grip, Move, Phase, Skill
+from rc_bullet.skills import Grip, Move, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Pose
+from rc_bullet.types import Camera, Pose
 
 BASE_SIZE_XY = (0.12, 0.12)  # m
 BOX_SIZE = (0.06, 0.06, 0.06)  # m: the box to stack, grasped across y (a narrower one slips out)
@@ -62,11 +61,6 @@ def _down() -> np.ndarray:
     return np.diag([1.0, -1.0, -1.0])
 
 
-def _keep(task: Task, p: np.ndarray) -> Pose:
-    """``p`` (m, world) at the hand's current commanded orientation."""
-    return Pose(np.asarray(p, dtype=float), task.controller.goal.quat)
-
-
 class StackPick:
     """Open, come down over the box, close, lift it to the carrying height. Sub-goal: held."""
 
@@ -99,7 +93,10 @@ class StackMove:
         cur = task.controller.goal.position
         x, y = task.base.position[:2]
         z = task.carry_z()
-        return [Move(_keep(task, [cur[0], cur[1], z])), Move(_keep(task, [x, y, z]))]
+        return [
+            Move(keep_orientation(task, [cur[0], cur[1], z])),
+            Move(keep_orientation(task, [x, y, z])),
+        ]
 
     def achieved(self, task: StackTask) -> bool:
         tcp = task.controller.tcp_pose().position
@@ -116,9 +113,9 @@ class StackPlace:
         start = task.controller.goal.position
         down = start - [0.0, 0.0, DESCENT]
         return [
-            Move(_keep(task, down), APPROACH_SPEED),
+            Move(keep_orientation(task, down), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
-            Move(_keep(task, down + np.array([0.0, 0.0, RETREAT]))),
+            Move(keep_orientation(task, down + np.array([0.0, 0.0, RETREAT]))),
         ]
 
     def achieved(self, task: StackTask) -> bool:
@@ -206,7 +203,7 @@ class StackTask(Task):
             return False
         return not any(o == "box" for _, o, _, _ in self.world.contacts(self.world.robot))
 
-    def _observe(self) -> list[np.ndarray]:
+    def _observe(self) -> list[np.ndarray | float]:
         box = self.target_pose()
         return [
             *self.robot_observation(),

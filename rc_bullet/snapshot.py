@@ -1,0 +1,135 @@
+"""World snapshots: the records, and their directory format on disk.
+
+A :class:`Snapshot` lives in memory (a PyBullet state id plus the Python-side state); a
+:class:`DiskSnapshot` is read back from a directory holding ``scene.json``, ``state.bullet``
+(PyBullet's own format), ``python_state.json`` and ``snapshot.json`` (format, world key and a
+SHA-256 of the others). No pickle. Taking and restoring them is :class:`rc_bullet.sim.World`'s
+work; this module only knows the records and the files, and imports no simulator.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from rc_bullet.assets import RobotDescription
+from rc_bullet.config import SimConfig, to_dict
+from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
+from rc_bullet.scene import SceneError, SceneSpec
+
+SNAPSHOT_FORMAT = 1
+_SNAPSHOT_FILES = ("scene.json", "state.bullet", "python_state.json")
+
+
+class SnapshotError(ValueError):
+    """A snapshot does not belong to this world, or its files are missing or corrupt."""
+
+
+class Stateful(Protocol):
+    """A component whose Python-side state must travel with physics snapshots."""
+
+    def get_state(self) -> dict[str, Any]: ...
+
+    def set_state(self, state: dict[str, Any]) -> None: ...
+
+
+@dataclass
+class Snapshot:
+    """An in-memory snapshot of a :class:`World`; its PyBullet state is freed when dropped."""
+
+    key: str
+    scene_name: str
+    state_id: int
+    python_state: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class DiskSnapshot:
+    """A snapshot read back from disk by :func:`load_snapshot` (checksums verified)."""
+
+    key: str
+    scene: SceneSpec
+    bullet_file: Path
+    python_state: dict[str, Any]
+
+
+def scene_key(scene: SceneSpec, robot: RobotDescription, cfg: SimConfig) -> str:
+    """Identity of a world's structure: snapshots restore only into a world with the same key."""
+    h = hashlib.sha256()
+    h.update(scene.to_json().encode())
+    h.update(robot.urdf.read_bytes())
+    h.update(json.dumps(to_dict(cfg), sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+def write_snapshot(
+    out: Path,
+    key: str,
+    scene: SceneSpec,
+    python_state: dict[str, Any],
+    save_bullet: Callable[[Path], None],
+) -> None:
+    """Write a snapshot directory at ``out`` atomically; ``save_bullet`` writes the physics
+    state to the path it is given."""
+    with assembled_dir(out) as tmp:
+        (tmp / "scene.json").write_text(scene.to_json())
+        save_bullet(tmp / "state.bullet")
+        (tmp / "python_state.json").write_text(json.dumps(python_state, sort_keys=True, indent=1))
+        meta = {
+            "format_version": SNAPSHOT_FORMAT,
+            "key": key,
+            "scene": scene.name,
+            "sha256": {f: sha256_file(tmp / f) for f in _SNAPSHOT_FILES},
+        }
+        (tmp / "snapshot.json").write_text(json.dumps(meta, sort_keys=True, indent=1))
+        for f in (*_SNAPSHOT_FILES, "snapshot.json"):
+            with open(tmp / f, "rb") as fh:
+                os.fsync(fh.fileno())
+
+
+def load_snapshot(path: str | Path) -> DiskSnapshot:
+    """Read and verify a snapshot directory written by :meth:`World.save_to_disk`.
+
+    Raises :class:`SnapshotError` naming the file that is missing, truncated or altered.
+    """
+    path = Path(path)
+    meta = read_checked_manifest(
+        path / "snapshot.json",
+        SNAPSHOT_FORMAT,
+        SnapshotError,
+        "snapshot directory",
+        _SNAPSHOT_FILES,
+    )
+    try:
+        scene = SceneSpec.from_json((path / "scene.json").read_text())
+    except SceneError as e:
+        raise SnapshotError(f"{path / 'scene.json'}: {e}") from None
+    python_state = json.loads((path / "python_state.json").read_text())
+    return DiskSnapshot(str(meta["key"]), scene, path / "state.bullet", python_state)
+
+
+def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float:
+    """Largest absolute difference between two :func:`physics_state` records (0.0 = equal)."""
+    if a.keys() != b.keys():
+        raise ValueError("states of different worlds")
+    return max((float(np.max(np.abs(a[k] - b[k]))) if a[k].size else 0.0) for k in a)
+
+
+__all__ = [
+    "SNAPSHOT_FORMAT",
+    "DiskSnapshot",
+    "Snapshot",
+    "SnapshotError",
+    "Stateful",
+    "load_snapshot",
+    "max_state_difference",
+    "scene_key",
+    "write_snapshot",
+]

@@ -1,0 +1,68 @@
+"""The vocabulary of rc_bullet: every fixed set of words, defined once as a ``Literal`` type.
+
+mypy checks each use against these; the tuples (``typing.get_args``) serve the CLI choices and
+the checks that turn a wrong word in a config or a file into an error naming the choices.
+Task names are the exception: the registry is open (:func:`rc_bullet.registration.register_task`),
+so a task name is a ``str`` checked against the registry where it is used.
+"""
+
+from __future__ import annotations
+
+import typing
+from typing import Literal
+
+TaskName = str  # a registered task (rc_bullet.registration.task_names()), checked on use
+
+Method = Literal["rc", "lazy-rc", "pp", "rlr"]
+"""Training methods: RecoveryChaining, Lazy RC, primitives plus preconditions, RL recovery."""
+METHODS: tuple[Method, ...] = typing.get_args(Method)
+
+Mode = Literal["rc", "primitives", "rlr"]
+"""Action spaces of the recovery MDP: primitives and options; primitives only; primitives and
+the gripper."""
+MODES: tuple[Mode, ...] = typing.get_args(Mode)
+METHOD_MODES: dict[Method, Mode] = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
+
+FailureType = Literal[
+    "collision", "collision-slip", "missed", "dropped", "toppled", "clutter-toppled"
+]
+"""What the failure detector reports (rc_bullet.detect)."""
+FAILURE_TYPES: tuple[FailureType, ...] = typing.get_args(FailureType)
+
+SkillStatus = Literal["done", "goal", "failed", "budget"]
+"""How a nominal skill ended: all phases ran; the task goal held early; the detector fired;
+its step budget ran out."""
+
+TransitionKind = Literal["primitive", "gripper", "option", "lazy"]
+"""What a recovery action was: "lazy" is an option whose success a classifier asserted."""
+
+ActionKind = Literal["primitive", "gripper", "option"]
+"""What a runtime :class:`rc_bullet.runtime.RecoveryAction` asks the robot to do."""
+
+Split = Literal["train", "test", "all"]
+"""The parts of a failure dataset."""
+
+ObjectShape = Literal["box", "can", "bottle"]
+"""Target objects of the shelf scenes."""
+OBJECT_SHAPES: tuple[ObjectShape, ...] = typing.get_args(ObjectShape)
+
+ObjectRole = Literal["target", "clutter"]
+"""What a scene object is to the task."""
+
+__all__ = [
+    "FAILURE_TYPES",
+    "METHODS",
+    "METHOD_MODES",
+    "MODES",
+    "OBJECT_SHAPES",
+    "ActionKind",
+    "FailureType",
+    "Method",
+    "Mode",
+    "ObjectRole",
+    "ObjectShape",
+    "SkillStatus",
+    "Split",
+    "TaskName",
+    "TransitionKind",
+]
