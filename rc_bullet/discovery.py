@@ -15,7 +15,6 @@ and renamed into place, so an interrupted run leaves nothing that loads.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections import Counter
@@ -27,7 +26,13 @@ from typing import Any
 import numpy as np
 
 from rc_bullet.config import TaskConfig, from_dict, to_dict
-from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
+from rc_bullet.files import (
+    assembled_dir,
+    fsync_files,
+    json_digest,
+    read_checked_manifest,
+    sha256_file,
+)
 from rc_bullet.rollout import episode_rng
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
@@ -198,9 +203,7 @@ def _discover_into(
         "sha256": {p.relative_to(root).as_posix(): sha256_file(p) for p in files},
     }
     _write_json(root / "manifest.json", manifest)
-    for p in [*files, root / "manifest.json"]:
-        with open(p, "rb") as fh:
-            os.fsync(fh.fileno())
+    fsync_files([*files, root / "manifest.json"])
     return manifest
 
 
@@ -292,9 +295,8 @@ def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
     new set rather than reusing a stale one.
     """
     probe = make_task(task, cfg)
-    cfg_json = json.dumps(to_dict(probe.cfg), sort_keys=True)
+    key = json_digest(to_dict(probe.cfg), 12)
     probe.close()
-    key = hashlib.sha256(cfg_json.encode()).hexdigest()[:12]
     version = TASK_CLASSES[task].version
     name = f"{task}-v{version}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
     path = cache_dir() / "failures" / name

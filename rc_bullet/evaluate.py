@@ -24,13 +24,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml
 from rc_bullet.discovery import DatasetError, FailureDataset
-from rc_bullet.envs import RecoveryMDP, run_recovery
+from rc_bullet.envs import RecoveryEnv, RecoveryMDP, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
 from rc_bullet.snapshot import DiskSnapshot, Snapshot
 from rc_bullet.stats import mean_ci, wilson
-from rc_bullet.tasks import TASK_CLASSES, check_task_version, make_task
+from rc_bullet.tasks import TASK_CLASSES, Task, check_task_version, make_task
 from rc_bullet.vocab import METHOD_MODES, OBJECT_SHAPES, Mode, ObjectShape
 
 EVAL_STREAM = 7_000_001
@@ -304,7 +304,7 @@ _State = Callable[[], Snapshot | DiskSnapshot]
 
 
 def _prefixes(
-    task: Any,
+    task: Task,
     episodes: int,
     rng_of: Callable[[int], np.random.Generator],
     cache: NominalPrefixes | None,
@@ -328,7 +328,7 @@ def _held(snap: Snapshot) -> _State:
 
 
 def score_records(
-    env: Any, act: Callable[[np.ndarray], int], finish: Callable[[np.ndarray], int] | None
+    env: RecoveryEnv, act: Callable[[np.ndarray], int], finish: Callable[[np.ndarray], int] | None
 ) -> tuple[float, int]:
     """Recovery success of ``act`` over every record of a :class:`RecoveryEnv`'s split (the
     learning-curve metric); returns the rate and the control steps it simulated."""

@@ -13,7 +13,7 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -47,22 +47,62 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
     atomic_write(path, (json.dumps(data, indent=1, sort_keys=True) + "\n").encode())
 
 
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
+    """For writers that want a file name (a video encoder): the block writes the temporary
+    sibling it is given, which is renamed to ``path`` when the block ends, removed on an error.
+    ``suffix`` keeps the extension a writer may read the format from."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp", suffix=suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        os.chmod(tmp, umask_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def sha256_file(path: str | os.PathLike) -> str:
     """The SHA-256 hex digest of a file's bytes."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def json_digest(data: Any, length: int) -> str:
+    """The first ``length`` hex digits of the SHA-256 of ``data`` as key-sorted JSON: a short
+    name that changes whenever the data does (cache directories)."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:length]
+
+
+def fsync_files(paths: Iterable[str | os.PathLike]) -> None:
+    """Flush written files to the disk before the directory holding them is renamed."""
+    for p in paths:
+        with open(p, "rb") as fh:
+            os.fsync(fh.fileno())
+
+
 @contextlib.contextmanager
-def assembled_dir(out: str | os.PathLike) -> Iterator[Path]:
+def assembled_dir(out: str | os.PathLike, replace: bool = False) -> Iterator[Path]:
     """Build a directory under a hidden sibling of ``out`` (the block writes into the path it
     is given) and rename it to ``out`` when the block ends; on an error the sibling is removed.
-    The rename fails with ``OSError`` if a non-empty ``out`` appeared meanwhile."""
+    Without ``replace`` the rename fails with ``OSError`` if a non-empty ``out`` appeared
+    meanwhile; with it an existing ``out`` is swapped out first (moved aside, then deleted),
+    so a reader finds the old directory or the new one, or, between two renames, none."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp"))
     try:
         yield tmp
-        os.replace(tmp, out)
+        if replace and out.exists():
+            trash = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old"))
+            os.replace(out, trash / "old")
+            os.replace(tmp, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -100,7 +140,10 @@ def read_checked_manifest(
 
 __all__ = [
     "assembled_dir",
+    "atomic_path",
     "atomic_write",
+    "fsync_files",
+    "json_digest",
     "read_checked_manifest",
     "sha256_file",
     "umask_mode",

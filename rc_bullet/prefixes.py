@@ -17,7 +17,6 @@ the same cache at once, the first rename wins and the other loads it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from rc_bullet.config import TaskConfig, to_dict
-from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
+from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, sha256_file
 from rc_bullet.rollout import outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
@@ -79,7 +78,7 @@ def prefix_key(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -> dic
 def prefix_dir_name(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -> str:
     """A directory name that differs whenever the key does (for a cache root)."""
     key = prefix_key(task_name, cfg, seed, episodes)
-    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:10]
+    digest = json_digest(key, 10)
     version = key["task_version"]
     return f"{task_name}-v{version}-seed{seed}-n{episodes}-{digest}"
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 from rc_bullet.assets import RobotDescription
 from rc_bullet.config import SimConfig, to_dict
-from rc_bullet.files import assembled_dir, read_checked_manifest, sha256_file
+from rc_bullet.files import assembled_dir, fsync_files, read_checked_manifest, sha256_file
 from rc_bullet.scene import SceneError, SceneSpec
 
 SNAPSHOT_FORMAT = 1
@@ -89,9 +88,7 @@ def write_snapshot(
             "sha256": {f: sha256_file(tmp / f) for f in _SNAPSHOT_FILES},
         }
         (tmp / "snapshot.json").write_text(json.dumps(meta, sort_keys=True, indent=1))
-        for f in (*_SNAPSHOT_FILES, "snapshot.json"):
-            with open(tmp / f, "rb") as fh:
-                os.fsync(fh.fileno())
+        fsync_files(tmp / f for f in (*_SNAPSHOT_FILES, "snapshot.json"))
 
 
 def load_snapshot(path: str | Path) -> DiskSnapshot:

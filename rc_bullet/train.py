@@ -18,9 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import shutil
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -38,7 +35,7 @@ from rc_bullet.config import TrainConfig, load_yaml, to_dict
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
 from rc_bullet.evaluate import TASK_FILE, Policy, check_run_version, score_records
-from rc_bullet.files import atomic_write, write_json
+from rc_bullet.files import assembled_dir, atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
 from rc_bullet.progress import Progress
 from rc_bullet.tasks import TASK_CLASSES
@@ -193,10 +190,9 @@ class Trainer:
                 self.preconditions, report = Preconditions.fit(
                     self.dataset.trajectories(), n_skills, cfg.lazy, cfg.seed
                 )
-                tmp = Path(tempfile.mkdtemp(dir=self.out, prefix=".preconditions"))
-                self.preconditions.save(tmp)
-                write_json(tmp / "report.json", report)
-                os.replace(tmp, pre_dir)
+                with assembled_dir(pre_dir) as tmp:
+                    self.preconditions.save(tmp)
+                    write_json(tmp / "report.json", report)
 
         n_envs = cfg.ppo.n_envs
         n_train = len(self.dataset.subset("train"))
@@ -262,31 +258,23 @@ class Trainer:
         self.next_eval = (self.sim_steps // self.cfg.eval_every + 1) * self.cfg.eval_every
 
     def checkpoint(self) -> None:
-        """Write the latest checkpoint atomically (a directory renamed over the old one)."""
-        tmp = Path(tempfile.mkdtemp(dir=self.out, prefix=".checkpoint"))
-        self.model.save(tmp / "model.zip")
-        self.vn.save(str(tmp / "vecnormalize.pkl"))
-        write_json(
-            tmp / "state.json",
-            {
-                "sim_steps": self.sim_steps,
-                "num_timesteps": int(self.model.num_timesteps),
-                "curve": self.curve,
-                "next_eval": self.next_eval,
-                "resumes": self.resumes,
-                "wall": self.wall(),
-            },
-        )
-        if self.oracle is not None:
-            self.oracle.save(tmp / "lazy")
-        old = self.out / "checkpoint"
-        if old.exists():
-            trash = Path(tempfile.mkdtemp(dir=self.out, prefix=".old-checkpoint"))
-            os.replace(old, trash / "c")
-            os.replace(tmp, old)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, old)
+        """Write the latest checkpoint atomically (a directory swapped for the old one)."""
+        with assembled_dir(self.out / "checkpoint", replace=True) as tmp:
+            self.model.save(tmp / "model.zip")
+            self.vn.save(str(tmp / "vecnormalize.pkl"))
+            write_json(
+                tmp / "state.json",
+                {
+                    "sim_steps": self.sim_steps,
+                    "num_timesteps": int(self.model.num_timesteps),
+                    "curve": self.curve,
+                    "next_eval": self.next_eval,
+                    "resumes": self.resumes,
+                    "wall": self.wall(),
+                },
+            )
+            if self.oracle is not None:
+                self.oracle.save(tmp / "lazy")
         every = self.cfg.checkpoint_every
         self.next_checkpoint = (self.sim_steps // every + 1) * every
 

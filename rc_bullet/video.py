@@ -9,8 +9,6 @@ imageio[ffmpeg]``); without it the error says so.
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,7 +17,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from rc_bullet.config import EnvConfig
 from rc_bullet.envs import RecoveryMDP, run_recovery
-from rc_bullet.files import atomic_write, umask_mode
+from rc_bullet.files import atomic_path, atomic_write
 from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import Task
@@ -183,15 +181,8 @@ def write_video(frames: list[np.ndarray], out: str | Path, fps: float = 10.0) ->
                 "writing .mp4 needs imageio with ffmpeg: pip install 'imageio[ffmpeg]'; "
                 "or write a .gif"
             ) from None
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.tmp", suffix=".mp4")
-        os.close(fd)
-        try:
+        with atomic_path(out, suffix=".mp4") as tmp:
             iio.imwrite(tmp, np.stack(frames), fps=fps)
-            os.chmod(tmp, umask_mode())
-            os.replace(tmp, out)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
     else:
         raise ValueError(f"unknown video format {out.suffix!r}: use .gif or .mp4")
     return out
