@@ -97,6 +97,22 @@ def simulate_prefixes(
         yield i, outcome_label(result), noise_seed
 
 
+def _differences(have: Any, want: Any, where: str = "", limit: int = 5) -> list[str]:
+    """Where two JSON values differ, as "dotted.key: cache X, needed Y" (at most ``limit``)."""
+    if isinstance(have, dict) and isinstance(want, dict):
+        out: list[str] = []
+        for k in sorted(set(have) | set(want)):
+            sub = f"{where}.{k}" if where else str(k)
+            if k not in have:
+                out.append(f"{sub}: not in the cache, needed {want[k]!r}")
+            elif k not in want:
+                out.append(f"{sub}: in the cache ({have[k]!r}), not a setting now")
+            else:
+                out += _differences(have[k], want[k], sub, limit)
+        return out[:limit]
+    return [] if have == want else [f"{where}: cache {have!r}, needed {want!r}"]
+
+
 class NominalPrefixes:
     """A nominal-prefix cache read back from disk, checked against the settings it must match.
 
@@ -112,12 +128,12 @@ class NominalPrefixes:
             self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache"
         )
         want = prefix_key(task_name, cfg, seed, episodes)
-        for k, v in want.items():
-            if meta.get(k) != v:
-                raise PrefixError(
-                    f"{self.path}: built for {k}={meta.get(k)!r}, this evaluation needs {v!r}; "
-                    "refusing to reuse it (delete it or give another cache directory)"
-                )
+        diff = _differences({k: meta.get(k) for k in want}, want)
+        if diff:
+            raise PrefixError(
+                f"{self.path}: built for other settings ({'; '.join(diff)}); refusing to reuse"
+                " it (delete it or give another cache directory)"
+            )
         rows = meta["outcomes"]
         if len(rows) != episodes:
             raise PrefixError(f"{self.path}: {len(rows)} episodes recorded, {episodes} expected")

@@ -1,6 +1,7 @@
 """Shared nominal prefixes: the cached evaluation is the uncached one, and a cache from other
 settings is refused."""
 
+import dataclasses
 import json
 
 import pytest
@@ -8,6 +9,7 @@ import pytest
 from rc_bullet.config import PPOConfig, TaskConfig, TrainConfig
 from rc_bullet.evaluate import evaluate
 from rc_bullet.prefixes import NominalPrefixes, PrefixError, prefix_dir_name
+from rc_bullet.tasks import make_task
 from rc_bullet.train import train
 
 TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
@@ -43,12 +45,17 @@ def test_cached_and_uncached_evaluations_are_identical(run, tmp_path):
 def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
     cache = tmp_path / "prefixes"
     evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
-    with pytest.raises(PrefixError, match="seed"):
+    with pytest.raises(PrefixError, match="seed: cache 3, needed 4"):
         evaluate("shelf", [run], 4, seed=4, save=False, prefixes=cache)
-    with pytest.raises(PrefixError, match="episodes"):
+    with pytest.raises(PrefixError, match="episodes: cache 4, needed 5"):
         evaluate("shelf", [run], 5, seed=3, save=False, prefixes=cache)
-    with pytest.raises(PrefixError, match="task"):
+    with pytest.raises(PrefixError, match="task: cache 'shelf', needed 'pick-place'"):
         NominalPrefixes(cache, "pick-place", TaskConfig(), 3, 4)
+    with make_task("shelf") as task:  # the cache holds the task's resolved config
+        resolved = task.cfg
+    assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
+    with pytest.raises(PrefixError, match=r"task_config\.noise_period: cache 20, needed 10"):
+        NominalPrefixes(cache, "shelf", dataclasses.replace(resolved, noise_period=10), 3, 4)
     bullet = next(cache.glob("failures/*/state.bullet"))
     bullet.write_bytes(bullet.read_bytes()[:-7])
     with pytest.raises(PrefixError, match="checksum"):
