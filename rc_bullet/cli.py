@@ -317,23 +317,27 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from rc_bullet.sweep import sweep
+    from rc_bullet.sweep import SweepError, sweep
 
     base = load_yaml(TrainConfig, args.config) if args.config else None
-    results = sweep(
-        args.out,
-        args.tasks,
-        args.methods,
-        args.seeds,
-        args.timesteps,
-        episodes=args.episodes,
-        eval_seed=args.eval_seed,
-        failures=args.failures,
-        workers=args.workers,
-        ray_address=args.ray,
-        base=base,
-        progress=lambda m: print(m, flush=True),
-    )
+    try:
+        results = sweep(
+            args.out,
+            args.tasks,
+            args.methods,
+            args.seeds,
+            args.timesteps,
+            episodes=args.episodes,
+            eval_seed=args.eval_seed,
+            failures=args.failures,
+            workers=args.workers,
+            ray_address=args.ray,
+            base=base,
+            progress=lambda m: print(m, flush=True),
+        )
+    except SweepError as e:
+        print(f"rc-bullet sweep: error: {e}", file=sys.stderr)
+        return 1
     print(f"{len(results)} runs complete in {args.out}; next: rc-bullet report {args.out}")
     return 0
 

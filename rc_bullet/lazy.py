@@ -239,18 +239,30 @@ class Preconditions:
         cls, traj: dict[str, np.ndarray], n_skills: int, cfg: LazyConfig, seed: int = 0
     ) -> tuple[Preconditions, list[dict[str, float]]]:
         """Fit V_k on the discovery trajectories; returns the models and, per skill, the
-        sample counts and the accuracy on a held-out fifth of the runs."""
+        sample counts and the accuracy on a held-out fifth of the runs.
+
+        V_k learns from the states of skill k, labelled with the run's success. Where those
+        hold one outcome only (every run that reached skill k succeeded: pick-place's GoToGoal
+        and Place), it also learns from the states of the skills before k as failures (the
+        plan had not yet made k's precondition hold there), so that it separates the states
+        from which the suffix can succeed; the report says so (``"earlier_as_failures"``).
+        """
         obs = np.concatenate([traj["obs"], traj["start_obs"]])
         skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
         run = np.concatenate([traj["obs_run"], traj["start_run"]])
-        label = traj["run_success"][run].astype(int)
+        run_label = traj["run_success"][run].astype(int)
         held = np.random.default_rng(seed).random(len(traj["run_success"])) < 0.2
         models, report = [], []
         for k in range(n_skills):
-            sel = skill == k
+            sel, label = skill == k, run_label
+            earlier = len(set(label[sel].tolist())) < 2
+            if earlier:
+                sel = skill <= k
+                label = np.where(skill == k, run_label, 0)
             if len(set(label[sel].tolist())) < 2:
                 raise ValueError(
-                    f"skill {k}: the trajectories hold only one outcome; discover more runs"
+                    f"skill {k}: the trajectories hold only one outcome, also with the earlier"
+                    " skills' states; discover more runs"
                 )
             fit = sel & ~held[run]
             test = sel & held[run]
@@ -266,6 +278,7 @@ class Preconditions:
                     "samples": int(sel.sum()),
                     "positives": int(label[sel].sum()),
                     "heldout_accuracy": acc,
+                    "earlier_as_failures": earlier,
                 }
             )
         return cls(models), report

@@ -195,7 +195,7 @@ def sweep(
     if ray_address:
         return _sweep_ray(ray_address, disc, jobs, episodes, eval_seed, str(root), say)
     n = workers or os.cpu_count() or 1
-    results = []
+    results: list[dict[str, Any]] = []
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init) as pool:
         for r in pool.map(discover_job, *zip(*disc, strict=True)):
@@ -219,17 +219,34 @@ def sweep(
 
         bar = Progress("sweep", total, unit="step", initial=steps(), quiet=not show_bar)
         pending = set(futures)
+        failed: list[str] = []
         while pending:
             done, pending = cf.wait(pending, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
             for fut in done:
                 j = futures[fut]
-                r = fut.result()
                 finished.add(j.run)
+                try:
+                    r = fut.result()
+                except Exception as e:  # the other runs go on; the sweep fails at the end
+                    failed.append(_failed_line(len(results) + len(failed) + 1, len(jobs), j, e))
+                    say(failed[-1])
+                    continue
                 results.append(r)
-                say(_line(len(results), len(jobs), j, r))
+                say(_line(len(results) + len(failed), len(jobs), j, r))
             bar.update_to(steps(), f"{len(results)}/{len(jobs)} runs done")
         bar.close(f"{len(results)}/{len(jobs)} runs done")
+    if failed:
+        raise SweepError(f"{len(failed)} of {len(jobs)} runs failed:\n" + "\n".join(failed))
     return results
+
+
+class SweepError(RuntimeError):
+    """Some runs of a sweep failed (each named with its error); the others completed."""
+
+
+def _failed_line(k: int, n: int, job: Job, e: BaseException) -> str:
+    c = job.cfg
+    return f"[{k}/{n}] {c.task} {c.method} seed {c.seed}: FAILED ({type(e).__name__}: {e})"
 
 
 def _steps_done(run: Path, timesteps: int) -> int:
@@ -291,18 +308,27 @@ def _sweep_ray(
         paths[r["task"]] = r["path"]
     jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
     pending = {remote_run.remote(j): j for j in jobs}
-    results = []
+    results: list[dict[str, Any]] = []
+    failed: list[str] = []
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         j = pending.pop(ready[0])
-        r = ray.get(ready[0])
+        try:
+            r = ray.get(ready[0])
+        except Exception as e:
+            failed.append(_failed_line(len(results) + len(failed) + 1, len(jobs), j, e))
+            say(failed[-1])
+            continue
         results.append(r)
-        say(_line(len(results), len(jobs), j, r))
+        say(_line(len(results) + len(failed), len(jobs), j, r))
+    if failed:
+        raise SweepError(f"{len(failed)} of {len(jobs)} runs failed:\n" + "\n".join(failed))
     return results
 
 
 __all__ = [
     "Job",
+    "SweepError",
     "failures_dir",
     "plan_jobs",
     "prefix_job",

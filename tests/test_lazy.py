@@ -122,3 +122,38 @@ def test_preconditions_fit_predict_save_load(tmp_path):
     assert np.array_equal(back.predict(good), pre.predict(good))
     with pytest.raises(FileNotFoundError, match="skill3"):
         Preconditions.load(tmp_path / "pre", 4)
+
+
+def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skills():
+    # skill 1 only ever started where x[0] > 0 (the plan had made its precondition hold) and
+    # then always succeeded; skill 0's states (x[0] < 0) are where it could not yet run
+    rng = np.random.default_rng(1)
+    obs, skill, run, success = [], [], [], []
+    for r in range(120):
+        failed_early = r % 3 == 0
+        success.append(not failed_early)
+        for k in (0,) if failed_early else (0, 1):
+            for _ in range(4):
+                x = rng.normal(size=3)
+                x[0] = (-1.0 if k == 0 else 1.0) + 0.2 * rng.normal()
+                obs.append(x)
+                skill.append(k)
+                run.append(r)
+    traj = {
+        "obs": np.array(obs),
+        "obs_skill": np.array(skill),
+        "obs_run": np.array(run),
+        "start_obs": np.zeros((0, 3)),
+        "start_skill": np.zeros(0, int),
+        "start_run": np.zeros(0, int),
+        "run_success": np.array(success),
+    }
+    pre, report = Preconditions.fit(traj, 2, LazyConfig())
+    assert [r["earlier_as_failures"] for r in report] == [False, True]
+    assert report[1]["heldout_accuracy"] > 0.9
+    v_before, v_after = pre.predict(np.array([-1.0, 0, 0])), pre.predict(np.array([1.0, 0, 0]))
+    assert v_after[1] > 0.5 > v_before[1]
+    traj["obs_skill"] = np.zeros_like(traj["obs_skill"])
+    traj["run_success"] = np.ones(120, bool)  # one outcome everywhere: nothing to learn
+    with pytest.raises(ValueError, match="skill 0: the trajectories hold only one outcome"):
+        Preconditions.fit(traj, 2, LazyConfig())

@@ -5,9 +5,10 @@ import shutil
 from dataclasses import replace
 
 import pytest
+import yaml
 
 from rc_bullet.cli import main
-from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml
+from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
 from rc_bullet.evaluate import evaluate, load_policy
 from rc_bullet.report import collect, recovery_by_type, steps_to_reach, write_report
 from rc_bullet.stats import mean_ci, wilson
@@ -223,3 +224,23 @@ def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
     assert err[-1].endswith("unknown object 'mug'; known objects: box, can, bottle")
     with pytest.raises(ValueError, match="shelf tasks"):
         evaluate("pick-place", [], 1, seed=0, target_object="can")
+
+
+def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
+    from rc_bullet.sweep import SweepError, sweep
+
+    root = tmp_path / "sweep"
+    (root / "failures").mkdir(parents=True)
+    shutil.copytree(datasets["shelf"], root / "failures" / "shelf")
+    base = replace(tiny(datasets, "rc"), failures="")
+    clash = root / "shelf" / "rc" / "seed0"  # holds a run of another config: refused
+    clash.mkdir(parents=True)
+    other = replace(base, seed=0, timesteps=256, eval_every=999,
+                    failures=str(root / "failures" / "shelf"))  # fmt: skip
+    (clash / "config.yaml").write_text(yaml.safe_dump(to_dict(other), sort_keys=False))
+    lines = []
+    with pytest.raises(SweepError, match=r"1 of 2 runs failed:\n.*shelf rc seed 0: FAILED"):
+        sweep(root, ["shelf"], ["rc"], [0, 1], 256, episodes=2, workers=1, base=base,
+              progress=lines.append, poll_s=0.5, show_bar=False)  # fmt: skip
+    assert any("seed 0: FAILED (ValueError" in x for x in lines)
+    assert (root / "shelf" / "rc" / "seed1" / "eval.json").exists()  # the other run completed
