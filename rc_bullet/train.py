@@ -59,6 +59,17 @@ def _save_config(cfg: TrainConfig, out: Path) -> None:
     atomic_write(out / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())
 
 
+def _drop_rows_after(path: Path, sim_steps: int) -> None:
+    """Keep the progress rows up to the checkpoint a run resumes from: the rollouts logged
+    after it are trained again, and would otherwise appear twice."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    kept = [ln for ln in lines if json.loads(ln)["sim_steps"] <= sim_steps]
+    if len(kept) < len(lines):
+        atomic_write(path, "".join(kept).encode())
+
+
 class _Count(BaseCallback):
     """Counts simulated control steps from ``info`` and stops PPO at the budget; at each
     rollout's end refits the Lazy RC classifiers and logs the rollout (progress.jsonl,
@@ -303,6 +314,7 @@ class Trainer:
             model = PPO.load(ckpt / "model.zip", env=vn, device="cpu")
             model.tensorboard_log = str(out / "tb")
             self.sim_steps = int(state["sim_steps"])
+            _drop_rows_after(out / "progress.jsonl", self.sim_steps)
             self.curve = state["curve"]
             self.next_eval = int(state["next_eval"])
             self.prior_wall = {k: float(v) for k, v in state.get("wall", self.prior_wall).items()}

@@ -86,6 +86,19 @@ def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
     assert json.loads((run / "checkpoint" / "state.json").read_text())["resumes"] == 1
 
 
+def test_a_resume_drops_the_progress_rows_logged_after_its_checkpoint(datasets, tmp_path):
+    run = tmp_path / "r"
+    train(tiny(datasets, "rc"), run, progress=False)
+    ckpt = json.loads((run / "checkpoint" / "state.json").read_text())["sim_steps"]
+    with open(run / "progress.jsonl", "a") as fh:  # a rollout logged, then the process died
+        fh.write(json.dumps({"sim_steps": ckpt + 77, "lost": True}) + "\n")
+    again = train(tiny(datasets, "rc", timesteps=600), run, resume=True, progress=False)
+    rows = [json.loads(x) for x in (run / "progress.jsonl").read_text().splitlines()]
+    steps = [r["sim_steps"] for r in rows]
+    assert not any(r.get("lost") for r in rows) and steps == sorted(set(steps))
+    assert steps[-1] > ckpt and again["sim_steps"] >= 600
+
+
 def test_a_run_of_another_task_version_is_refused(datasets, tmp_path):
     run = tmp_path / "v"
     train(tiny(datasets, "rc"), run, progress=False)
