@@ -25,6 +25,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import yaml
 
 from rc_bullet.files import atomic_write
 from rc_bullet.registration import task_names
@@ -203,12 +204,15 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
             f"{100 * s['lazy_final_test_success']:.1f} %. The curves are measured on the "
             "dataset's test failures only, so one failure is several points.\n\n"
         )
-        stats = [r["result"].get("lazy") for r in methods["lazy-rc"] if r["result"].get("lazy")]
+        lazy_runs = [r for r in methods["lazy-rc"] if r["result"].get("lazy")]
+        stats = [r["result"]["lazy"] for r in lazy_runs]
         if stats:
+            names = _skill_names(lazy_runs[0]["dir"], task)
             out.write(
-                "| option | precision | recall | lazy-hit rate | steps saved | active seeds |\n"
+                "| option | outcomes seen | first in use at | precision | recall | lazy-hit rate "
+                "| steps saved | active seeds |\n"
             )
-            out.write("|---|---|---|---|---|---|\n")
+            out.write("|---|---|---|---|---|---|---|---|\n")
             for k in range(len(stats[0])):
                 col = [s[k] for s in stats]
                 judged = [c for c in col if c["threshold"] is not None]
@@ -216,20 +220,56 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                 def mean_of(key: str, judged: list = judged) -> str:
                     return f"{np.mean([c[key] for c in judged]):.3f}" if judged else "-"
 
+                first = [f for f in (_first_active(r["progress"], k) for r in lazy_runs) if f]
+                first_at = (
+                    f"{np.median(first):.0f} ({len(first)}/{len(col)})" if first else "never"
+                )
+                name = f"{k} {names[k]}" if k < len(names) else str(k)
                 out.write(
-                    f"| {k} | {mean_of('precision')} | {mean_of('recall')} | "
+                    f"| {name} | {np.mean([c['outcomes'] for c in col]):.0f} | {first_at} | "
+                    f"{mean_of('precision')} | {mean_of('recall')} | "
                     f"{np.mean([c['hit_rate'] for c in col]):.3f} | "
                     f"{np.mean([c['steps_saved'] for c in col]):.0f} | "
                     f"{sum(bool(c['active']) for c in col)}/{len(col)} |\n"
                 )
             out.write(
-                "\nPer option at the end of training: precision and recall on the confirmation "
+                "\nPer option at the end of training: outcomes seen (real rollouts it learned "
+                "from, mean over seeds); first in use at = the control steps at which its "
+                "classifier first became confident enough to be used (median over the seeds "
+                "where it did, and how many did); precision and recall on the confirmation "
                 "split (mean over the seeds whose calibration split gave a threshold; '-' if "
                 "none did), lazy-hit rate = lazy rewards / times chosen and steps saved = control "
                 "steps not simulated (means over all seeds), seeds whose classifier was in use "
                 "at the end.\n"
             )
     return out.getvalue()
+
+
+def _skill_names(run: Path, task: str) -> list[str]:
+    """The option names of a run, from its failure dataset's manifest (the sweep's layout
+    RUNS_DIR/failures/<task>/, or the path its config names); [] when neither is readable."""
+    cfg = _read_yaml(run / "config.yaml") or {}
+    for ds in (run.parents[2] / "failures" / task, Path(str(cfg.get("failures", "")))):
+        manifest = _read_json(ds / "manifest.json")
+        if manifest and manifest.get("skill_names"):
+            return list(manifest["skill_names"])
+    return []
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        return yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+
+
+def _first_active(progress: list[dict[str, Any]], option: int) -> int | None:
+    """Control steps of the first rollout after which ``option``'s classifier was in use."""
+    for row in progress:
+        lazy = row.get("lazy")
+        if lazy and option < len(lazy) and lazy[option].get("active"):
+            return int(row["sim_steps"])
+    return None
 
 
 def _plot_curves(task: str, methods: dict[str, list[dict[str, Any]]], path: Path) -> None:

@@ -155,6 +155,9 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     }
     table = (tmp_path / "report" / "table1.md").read_text()
     assert "| shelf |" in table and "(n=2)" in table
+    # the Lazy RC table names each option (from the dataset) and what it learned from
+    assert "| option | outcomes seen | first in use at |" in table
+    assert "| 0 Pick |" in table and "| 2 Place |" in table
     with pytest.raises(FileNotFoundError, match="no complete runs"):
         write_report(tmp_path / "empty", tmp_path / "r2")
 
