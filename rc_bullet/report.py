@@ -156,6 +156,10 @@ def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | N
         "rc_budget": float(g_rc[-1]),
         "lazy_steps": lz_steps,
         "lazy_final_test_success": float(v_lz.mean(0)[-1]),
+        # the curves' means over the budget (areas under them / budget): less noisy than a
+        # crossing, as each point is one noisy test-split score
+        "rc_mean_test_success": float(v_rc.mean()),
+        "lazy_mean_test_success": float(v_lz.mean()),
         # both curves judged by the same rule: the first crossing of RC's final level
         "saving": None if lz_steps is None or not rc_steps else 1.0 - lz_steps / rc_steps,
     }
@@ -201,7 +205,9 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
             f"RC's final mean test-split recovery success is {100 * s['rc_final_test_success']:.1f}"
             f" % (budget {s['rc_budget']:.0f} control steps); RC's mean curve first reaches it at "
             f"{rc_at} control steps, Lazy RC's at {lz}{_relative(fewer)}. Lazy RC's own final: "
-            f"{100 * s['lazy_final_test_success']:.1f} %. The curves are measured on the "
+            f"{100 * s['lazy_final_test_success']:.1f} %. Averaged over the whole budget (the "
+            f"area under the mean curve), RC scores {100 * s['rc_mean_test_success']:.1f} % and "
+            f"Lazy RC {100 * s['lazy_mean_test_success']:.1f} %. The curves are measured on the "
             "dataset's test failures only, so one failure is several points.\n\n"
         )
         lazy_runs = [r for r in methods["lazy-rc"] if r["result"].get("lazy")]
@@ -221,9 +227,7 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                     return f"{np.mean([c[key] for c in judged]):.3f}" if judged else "-"
 
                 first = [f for f in (_first_active(r["progress"], k) for r in lazy_runs) if f]
-                first_at = (
-                    f"{np.median(first):.0f} ({len(first)}/{len(col)})" if first else "never"
-                )
+                first_at = f"{np.median(first):.0f} ({len(first)}/{len(col)})" if first else "never"
                 name = f"{k} {names[k]}" if k < len(names) else str(k)
                 out.write(
                     f"| {name} | {np.mean([c['outcomes'] for c in col]):.0f} | {first_at} | "

@@ -158,6 +158,7 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     # the Lazy RC table names each option (from the dataset) and what it learned from
     assert "| option | outcomes seen | first in use at |" in table
     assert "| 0 Pick |" in table and "| 2 Place |" in table
+    assert "Averaged over the whole budget (the area under the mean curve), RC scores" in table
     with pytest.raises(FileNotFoundError, match="no complete runs"):
         write_report(tmp_path / "empty", tmp_path / "r2")
 
