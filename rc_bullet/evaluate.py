@@ -255,7 +255,7 @@ def evaluate(
                 },
             )
     if per_run:
-        overall, lo, hi = mean_ci([e["overall_success"] for e in per_run])
+        overall, lo, hi = mean_ci([e["overall_success"] for e in per_run], bounds=(0.0, 1.0))
         if len(per_run) == 1:
             lo, hi = wilson(nominal + recovered[0], episodes)
         recovery = float(np.mean([e["recovery_success"] for e in per_run]))

@@ -123,7 +123,7 @@ def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, A
             ev = [r["eval"] for r in methods.get(method, []) if r["eval"]]
             if not ev:
                 continue
-            m, lo, hi = mean_ci([e["overall_success"] for e in ev])
+            m, lo, hi = mean_ci([e["overall_success"] for e in ev], bounds=(0.0, 1.0))
             if len(ev) == 1:  # one seed: the binomial interval over its episodes
                 lo, hi = ev[0]["ci95"]
             rows.append(

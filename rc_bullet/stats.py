@@ -27,14 +27,21 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, float(lo)), min(1.0, float(hi)))
 
 
-def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval over seeds (the interval is the mean for one value)."""
+def mean_ci(
+    values: Sequence[float], bounds: tuple[float, float] | None = None
+) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t interval over seeds (the interval is the mean for one value),
+    clipped to ``bounds`` where given (success rates: (0, 1); with two seeds t is 12.7 and
+    the interval can reach past 100 %)."""
     v = np.asarray(values, dtype=float)
     m = float(v.mean())
     if len(v) < 2:
         return m, m, m
     half = float(stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
-    return m, m - half, m + half
+    lo, hi = m - half, m + half
+    if bounds is not None:
+        lo, hi = max(bounds[0], lo), min(bounds[1], hi)
+    return m, lo, hi
 
 
 __all__ = ["mean_ci", "wilson", "wilson_bounds"]

@@ -183,6 +183,8 @@ def test_intervals():
     m, lo, hi = mean_ci([0.8, 0.9, 1.0])
     assert m == pytest.approx(0.9) and lo < 0.9 < hi
     assert mean_ci([0.7]) == (0.7, 0.7, 0.7)
+    m, lo, hi = mean_ci([0.96, 0.98])  # two seeds: t = 12.7, the raw interval passes 1
+    assert hi > 1.0 and mean_ci([0.96, 0.98], bounds=(0.0, 1.0)) == (m, lo, 1.0)
     import numpy as np
 
     grid = np.array([0.0, 10.0, 20.0])
