@@ -80,13 +80,25 @@ class RecoveryMDP:
             self.cfg.rlr_max_primitives if mode == "rlr" else self.cfg.max_primitives
         )
         self.primitives = 0
+        # the current state's observation (float64), computed once per state and shared by the
+        # env, the Lazy RC oracle and the PP bonus; None after the state changed
+        self._obs: np.ndarray | None = None
 
     @property
     def n_actions(self) -> int:
         return len(self.action_names)
 
-    def reset_counter(self) -> None:
+    def start(self) -> None:
+        """Begin a recovery episode from the task as it stands: no primitives taken yet."""
         self.primitives = 0
+        self._obs = None
+
+    def observation(self) -> np.ndarray:
+        """The observation (float64) of the current state. Kept between calls, so the task is
+        to be stepped only through this MDP between :meth:`start` and the episode's end."""
+        if self._obs is None:
+            self._obs = self.task.observation()
+        return self._obs
 
     def check_action(self, action: Any) -> int:
         """The action as an int in range; anything else raises ValueError naming it."""
@@ -115,22 +127,26 @@ class RecoveryMDP:
             if rng is None:
                 raise ValueError("Lazy RC: step() needs the generator the oracle draws from")
             option = a - self.first_option
-            start = self.task.observation().astype(np.float32)
+            start = self.observation().astype(np.float32)
             if self.oracle.lazy_success(option, start, rng):
-                self.task.count_action()
+                self._count_action()
                 return Transition(1.0, True, False, "lazy", True, 0, None)
             t = self._simulate(a)
             self.oracle.record(option, start, t.success, t.sim_steps)
             return t
         t = self._simulate(a)
         if self.reward_model is not None and not t.terminated:
-            bonus = np.max(self.reward_model.predict(self.task.observation()))
+            bonus = np.max(self.reward_model.predict(self.observation()))
             t = t._replace(reward=float(np.clip(bonus, 0, 1)))
         return t
 
+    def _count_action(self) -> None:
+        self.task.count_action()
+        self._obs = None  # the state changes from here on
+
     def _simulate(self, a: int) -> Transition:
         task = self.task
-        task.count_action()
+        self._count_action()
         if self.is_option(a):
             result = run_plan(task, a - self.first_option)
             return Transition(
@@ -175,10 +191,10 @@ def run_recovery(
 ) -> RecoveryResult:
     """Run a recovery policy ``act`` (observation -> action) on the live task until the
     episode ends. On truncation ``finish`` (PP) may name a plan suffix to run to the end."""
-    mdp.reset_counter()
+    mdp.start()
     task, steps, actions = mdp.task, 0, []
     while True:
-        a = int(act(task.observation().astype(np.float32)))
+        a = int(act(mdp.observation().astype(np.float32)))
         t = mdp.step(a)
         steps += t.sim_steps
         actions.append(a)
@@ -186,7 +202,7 @@ def run_recovery(
             break
     success, failure = t.success, t.failure
     if t.truncated and finish is not None:
-        result = run_plan(task, finish(task.observation().astype(np.float32)))
+        result = run_plan(task, finish(mdp.observation().astype(np.float32)))
         steps += result.steps
         success, failure = result.success, result.failure
     return RecoveryResult(success, steps, tuple(actions), failure.type if failure else "")
@@ -293,8 +309,8 @@ class RecoveryEnv(gym.Env):
         self.record: FailureRecord | None = None
         self._obs: np.ndarray | None = None
 
-    def _observe(self) -> np.ndarray:
-        self._obs = self.task.observation().astype(np.float32)
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        self._obs = obs.astype(np.float32)
         return self._obs
 
     def reset(
@@ -309,16 +325,16 @@ class RecoveryEnv(gym.Env):
             self._loaded[self.record.id] = self.record.load()
         self.task.restore(self._loaded[self.record.id])
         self.task.begin_recovery(np.random.default_rng(self.np_random.integers(2**63)))
-        self.mdp.reset_counter()
+        self.mdp.start()
         info = {"record": self.record.id, "failure_type": self.record.type}
-        return self._observe(), info
+        return self._observe(self.mdp.observation()), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         a = self.mdp.check_action(action)
         t = self.mdp.step(a, self.np_random)
-        return self._finish(t, a, self._observe())
+        return self._finish(t, a, self._observe(self.mdp.observation()))
 
     def _finish(
         self, t: Transition, a: int, obs: np.ndarray

@@ -144,8 +144,10 @@ class ArmModel:
             raise ValueError(f"IK target must be finite, got {target}")
         goal = pin.SE3(target.rotation, target.position)
         best = self._clik(goal, self._check_q(q0), cfg)
-        for _ in range(cfg.restarts if rng is not None else 0):
-            if best.success or rng is None:
+        if rng is None:
+            return best
+        for _ in range(cfg.restarts):
+            if best.success:
                 break
             res = self._clik(goal, rng.uniform(self.lower, self.upper), cfg)
             if res.success or res.position_error + res.rotation_error < (

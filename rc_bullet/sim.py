@@ -250,8 +250,10 @@ class World:
 
     def joint(self, body: str, name: str) -> int:
         """Index of joint ``name`` of ``body``."""
-        self.body(body)  # an unknown body is named with the known ones
-        joints = self._joints.get(body, {})
+        joints = self._joints.get(body)
+        if joints is None:  # a body without joints, or an unknown one (named with the known)
+            self.body(body)
+            joints = {}
         try:
             return joints[name]
         except KeyError:
@@ -261,8 +263,10 @@ class World:
 
     def link(self, body: str, name: str) -> int:
         """Index of link ``name`` of ``body`` (-1 for the base link)."""
-        self.body(body)
-        links = self._links.get(body, {})
+        links = self._links.get(body)
+        if links is None:
+            self.body(body)
+            links = {}
         try:
             return links[name]
         except KeyError:

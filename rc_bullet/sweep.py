@@ -18,6 +18,7 @@ rc_bullet[ray]``), where RUNS_DIR must be on storage every node sees.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import json
 import multiprocessing
 import os
@@ -195,7 +196,7 @@ def sweep(
     if ray_address:
         return _sweep_ray(ray_address, disc, jobs, episodes, eval_seed, str(root), say)
     n = workers or os.cpu_count() or 1
-    results: list[dict[str, Any]] = []
+    tally = _Tally(len(jobs), say)
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init) as pool:
         for r in pool.map(discover_job, *zip(*disc, strict=True)):
@@ -219,34 +220,47 @@ def sweep(
 
         bar = Progress("sweep", total, unit="step", initial=steps(), quiet=not show_bar)
         pending = set(futures)
-        failed: list[str] = []
         while pending:
             done, pending = cf.wait(pending, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
             for fut in done:
-                j = futures[fut]
-                finished.add(j.run)
-                try:
-                    r = fut.result()
-                except Exception as e:  # the other runs go on; the sweep fails at the end
-                    failed.append(_failed_line(len(results) + len(failed) + 1, len(jobs), j, e))
-                    say(failed[-1])
-                    continue
-                results.append(r)
-                say(_line(len(results) + len(failed), len(jobs), j, r))
-            bar.update_to(steps(), f"{len(results)}/{len(jobs)} runs done")
-        bar.close(f"{len(results)}/{len(jobs)} runs done")
-    if failed:
-        raise SweepError(f"{len(failed)} of {len(jobs)} runs failed:\n" + "\n".join(failed))
-    return results
+                finished.add(futures[fut].run)
+                tally.add(futures[fut], fut.result)
+            bar.update_to(steps(), f"{len(tally.results)}/{len(jobs)} runs done")
+        bar.close(f"{len(tally.results)}/{len(jobs)} runs done")
+    return tally.finish()
 
 
 class SweepError(RuntimeError):
     """Some runs of a sweep failed (each named with its error); the others completed."""
 
 
-def _failed_line(k: int, n: int, job: Job, e: BaseException) -> str:
-    c = job.cfg
-    return f"[{k}/{n}] {c.task} {c.method} seed {c.seed}: FAILED ({type(e).__name__}: {e})"
+class _Tally:
+    """The runs' results as they finish, one line each through ``say``; a run that raised is
+    reported and the others go on, and :meth:`finish` then raises :class:`SweepError`."""
+
+    def __init__(self, n: int, say: Callable[[str], None]) -> None:
+        self.n, self.say = n, say
+        self.results: list[dict[str, Any]] = []
+        self.failed: list[str] = []
+
+    def add(self, job: Job, result: Callable[[], dict[str, Any]]) -> None:
+        k, c = len(self.results) + len(self.failed) + 1, job.cfg
+        try:
+            r = result()
+        except Exception as e:
+            run = f"{c.task} {c.method} seed {c.seed}"
+            self.failed.append(f"[{k}/{self.n}] {run}: FAILED ({type(e).__name__}: {e})")
+            self.say(self.failed[-1])
+            return
+        self.results.append(r)
+        self.say(_line(k, self.n, job, r))
+
+    def finish(self) -> list[dict[str, Any]]:
+        if self.failed:
+            raise SweepError(
+                f"{len(self.failed)} of {self.n} runs failed:\n" + "\n".join(self.failed)
+            )
+        return self.results
 
 
 def _steps_done(run: Path, timesteps: int) -> int:
@@ -308,22 +322,12 @@ def _sweep_ray(
         paths[r["task"]] = r["path"]
     jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
     pending = {remote_run.remote(j): j for j in jobs}
-    results: list[dict[str, Any]] = []
-    failed: list[str] = []
+    tally = _Tally(len(jobs), say)
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
-        j = pending.pop(ready[0])
-        try:
-            r = ray.get(ready[0])
-        except Exception as e:
-            failed.append(_failed_line(len(results) + len(failed) + 1, len(jobs), j, e))
-            say(failed[-1])
-            continue
-        results.append(r)
-        say(_line(len(results) + len(failed), len(jobs), j, r))
-    if failed:
-        raise SweepError(f"{len(failed)} of {len(jobs)} runs failed:\n" + "\n".join(failed))
-    return results
+        ref = ready[0]
+        tally.add(pending.pop(ref), functools.partial(ray.get, ref))
+    return tally.finish()
 
 
 __all__ = [

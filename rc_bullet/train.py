@@ -132,29 +132,17 @@ class _Count(BaseCallback):
         self._reset_rollout()
 
 
-class _Score(BaseCallback):
-    """A learning-curve point every ``eval_every`` control steps."""
+class _Every(BaseCallback):
+    """Calls ``action`` (which moves the next due point on) whenever ``due()`` holds:
+    learning-curve scoring and checkpointing."""
 
-    def __init__(self, trainer: Trainer) -> None:
+    def __init__(self, due: Callable[[], bool], action: Callable[[], None]) -> None:
         super().__init__()
-        self.t = trainer
+        self.due, self.action = due, action
 
     def _on_step(self) -> bool:
-        if self.t.sim_steps >= self.t.next_eval:
-            self.t.score()
-        return True
-
-
-class _Checkpoint(BaseCallback):
-    """A resumable checkpoint every ``checkpoint_every`` control steps."""
-
-    def __init__(self, trainer: Trainer) -> None:
-        super().__init__()
-        self.t = trainer
-
-    def _on_step(self) -> bool:
-        if self.t.sim_steps >= self.t.next_checkpoint:
-            self.t.checkpoint()
+        if self.due():
+            self.action()
         return True
 
 
@@ -341,7 +329,13 @@ class Trainer:
                 model.learn(
                     total_timesteps=10**9,
                     # in this order: the counts the others read come first
-                    callback=CallbackList([_Count(self), _Score(self), _Checkpoint(self)]),
+                    callback=CallbackList(
+                        [
+                            _Count(self),
+                            _Every(lambda: self.sim_steps >= self.next_eval, self.score),
+                            _Every(lambda: self.sim_steps >= self.next_checkpoint, self.checkpoint),
+                        ]
+                    ),
                     reset_num_timesteps=not resume,
                     tb_log_name="ppo",
                 )

@@ -61,7 +61,6 @@ def test_each_heavy_dependency_is_imported_in_its_own_modules():
                 continue
             for name in names:
                 top = name.split(".")[0]
-                top = "pinocchio" if top == "pinocchio" or name == "pin" else top
                 if top in found:
                     found[top].add(path.name)
     assert found == HEAVY

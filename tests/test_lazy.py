@@ -91,6 +91,20 @@ def test_classifier_save_load_round_trip(tmp_path):
     assert back.rng.random() == clf.rng.random()
 
 
+def _trajectories(obs, skill, run, run_success) -> dict[str, np.ndarray]:
+    """A discovery trajectory record of in-skill states only (no skill start states)."""
+    d = len(obs[0])
+    return {
+        "obs": np.array(obs),
+        "obs_skill": np.array(skill),
+        "obs_run": np.array(run),
+        "start_obs": np.zeros((0, d)),
+        "start_skill": np.zeros(0, int),
+        "start_run": np.zeros(0, int),
+        "run_success": np.asarray(run_success),
+    }
+
+
 def test_preconditions_fit_predict_save_load(tmp_path):
     rng = np.random.default_rng(0)
     runs = 200
@@ -104,15 +118,7 @@ def test_preconditions_fit_predict_save_load(tmp_path):
                 obs.append(x)
                 skill.append(k)
                 run.append(r)
-    traj = {
-        "obs": np.array(obs),
-        "obs_skill": np.array(skill),
-        "obs_run": np.array(run),
-        "start_obs": np.zeros((0, 5)),
-        "start_skill": np.zeros(0, int),
-        "start_run": np.zeros(0, int),
-        "run_success": run_success,
-    }
+    traj = _trajectories(obs, skill, run, run_success)
     pre, report = Preconditions.fit(traj, 3, LazyConfig())
     assert all(r["heldout_accuracy"] > 0.9 for r in report)
     good, bad = np.array([1.0, 0, 0, 0, 0]), np.array([-1.0, 0, 0, 0, 0])
@@ -139,15 +145,7 @@ def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skil
                 obs.append(x)
                 skill.append(k)
                 run.append(r)
-    traj = {
-        "obs": np.array(obs),
-        "obs_skill": np.array(skill),
-        "obs_run": np.array(run),
-        "start_obs": np.zeros((0, 3)),
-        "start_skill": np.zeros(0, int),
-        "start_run": np.zeros(0, int),
-        "run_success": np.array(success),
-    }
+    traj = _trajectories(obs, skill, run, success)
     pre, report = Preconditions.fit(traj, 2, LazyConfig())
     assert [r["earlier_as_failures"] for r in report] == [False, True]
     assert report[1]["heldout_accuracy"] > 0.9

@@ -49,9 +49,10 @@ def deploy(export: str, episodes: int, seed: int) -> dict:
             task.begin_recovery(np.random.default_rng(noise_seed))
             mdp = RecoveryMDP(task, env_cfg, METHOD_MODES[rec.method])
             rec.reset()
+            mdp.start()
             steps, actions = 0, []
             while True:
-                action = rec.act(task.observation())
+                action = rec.act(mdp.observation())
                 t = execute(mdp, action)
                 steps += t.sim_steps
                 actions.append(action.index)
