@@ -23,6 +23,7 @@ from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, run_recovery
 from rc_bullet.evaluate import eval_rng
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, make_task
+from rc_bullet.types import FailureEvent
 
 OPEN = len(PRIMITIVE_NAMES) + GRIPPER_NAMES.index("open")
 
@@ -47,7 +48,15 @@ SEQUENCES: dict[str, list[tuple[tuple[str, ...], str]]] = {
         (("-z", "+yaw"), "Pick"),
     ],
 }
-SEQUENCES["cluttered-shelf"] = SEQUENCES["shelf"]
+# cluttered shelf: also sideways (TCP y is across the shelf) after backing off, to pass a
+# clutter box that stands in the path
+SEQUENCES["cluttered-shelf"] = (
+    SEQUENCES["shelf"]
+    + [(("-z", "-z", side, side), "Place") for side in ("+y", "-y")]
+    + [(("-z", "-z", side, side, "+x"), "Place") for side in ("+y", "-y")]
+    # back off farther than Place pushes past the jam: Place then releases short of it
+    + [(("-z",) * n, "Place") for n in (4, 7, 8)]
+)
 # stack: the hand works top-down (TCP z down), so -z is up
 SEQUENCES["stack"] = [
     (("-z",), "Place"),
@@ -80,8 +89,18 @@ def scripted(task_name: str) -> dict[str, Policy]:
     return out
 
 
-def floor(task_name: str, episodes: int, seed: int) -> dict:
-    """Run every scripted recovery from every failure of the evaluation episodes."""
+def kind_of(failure: FailureEvent, by_contact: bool = False) -> str:
+    """The failure's type, with ``, clutter`` when ``by_contact`` and it touched clutter."""
+    touched = any(body.startswith("clutter") for body in failure.contacts)
+    return f"{failure.type}, clutter" if by_contact and touched else failure.type
+
+
+def floor(task_name: str, episodes: int, seed: int, by_contact: bool = False) -> dict:
+    """Run every scripted recovery from every failure of the evaluation episodes.
+
+    ``by_contact`` splits each failure type by whether the robot or its load touched a clutter
+    object when the detector fired (``collision, clutter``).
+    """
     policies = scripted(task_name)
     recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
@@ -96,7 +115,7 @@ def floor(task_name: str, episodes: int, seed: int) -> dict:
                 continue
             if result.failure is None:
                 continue
-            kind = result.failure.type
+            kind = kind_of(result.failure, by_contact)
             failures[kind] += 1
             snap = task.save()
             noise_seed = int(rng.integers(2**63))
@@ -137,8 +156,9 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--markdown", action="store_true", help="print a table, not JSON")
+    p.add_argument("--by-contact", action="store_true", help="split failures that touched clutter")
     args = p.parse_args()
-    res = floor(args.task, args.episodes, args.seed)
+    res = floor(args.task, args.episodes, args.seed, args.by_contact)
     print(markdown(res) if args.markdown else json.dumps(res))
 
 

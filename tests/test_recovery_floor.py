@@ -1,0 +1,48 @@
+"""tools/recovery_floor.py: the scripted recoveries are the action sequences their names say."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from rc_bullet.skills import PRIMITIVE_NAMES
+from rc_bullet.tasks import TASK_CLASSES
+from rc_bullet.types import FailureEvent
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _floor_module():
+    spec = importlib.util.spec_from_file_location("floor", ROOT / "tools" / "recovery_floor.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _actions(policy, n):
+    mode, make = policy
+    act = make()
+    return mode, [act(np.zeros(1)) for _ in range(n)]
+
+
+def test_a_named_sequence_is_its_primitives_then_its_option():
+    policies = _floor_module().scripted("cluttered-shelf")
+    place = len(PRIMITIVE_NAMES) + TASK_CLASSES["cluttered-shelf"].skill_names.index("Place")
+    back, side = PRIMITIVE_NAMES.index("-z"), PRIMITIVE_NAMES.index("+y")
+    mode, acts = _actions(policies["-z, -z, -z, -z, -z, -z, -z, then Place"], 8)
+    assert (mode, acts) == ("rc", [back] * 7 + [place])
+    assert _actions(policies["-z, -z, +y, +y, then Place"], 5)[1] == [back] * 2 + [side] * 2 + [
+        place
+    ]
+    # a fresh actor starts the sequence again
+    assert _actions(policies["option Place"], 1)[1] == [place]
+    assert _actions(policies["option Place"], 1)[1] == [place]
+
+
+def test_failures_that_touch_clutter_are_told_apart_only_when_asked():
+    kind_of = _floor_module().kind_of
+    hit = FailureEvent("collision", "Place", 90, "31 N", ("box", "clutter1"))
+    edge = FailureEvent("collision-slip", "Place", 90, "40 N", ("box", "shelf"))
+    assert kind_of(hit, by_contact=True) == "collision, clutter"
+    assert kind_of(edge, by_contact=True) == "collision-slip"
+    assert kind_of(hit) == "collision"
