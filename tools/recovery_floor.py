@@ -19,8 +19,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rc_bullet.config import TaskConfig
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, run_recovery
-from rc_bullet.evaluate import eval_rng
+from rc_bullet.evaluate import eval_rng, with_target_object
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import FailureEvent
@@ -95,17 +96,27 @@ def kind_of(failure: FailureEvent, by_contact: bool = False) -> str:
     return f"{failure.type}, clutter" if by_contact and touched else failure.type
 
 
-def floor(task_name: str, episodes: int, seed: int, by_contact: bool = False) -> dict:
+def floor(
+    task_name: str,
+    episodes: int,
+    seed: int,
+    by_contact: bool = False,
+    target_object: str | None = None,
+) -> dict:
     """Run every scripted recovery from every failure of the evaluation episodes.
 
     ``by_contact`` splits each failure type by whether the robot or its load touched a clutter
-    object when the detector fired (``collision, clutter``).
+    object when the detector fired (``collision, clutter``). ``target_object`` swaps the shelf
+    tasks' box for another object, as ``rc-bullet evaluate --object`` does.
     """
     policies = scripted(task_name)
     recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
     nominal = 0
-    with make_task(task_name) as task:
+    cfg = TaskConfig()
+    if target_object is not None:
+        cfg = with_target_object(task_name, cfg, target_object)
+    with make_task(task_name, cfg) as task:
         for i in range(episodes):
             rng = eval_rng(seed, i)
             task.reset(rng)
@@ -128,6 +139,7 @@ def floor(task_name: str, episodes: int, seed: int, by_contact: bool = False) ->
         "task": task_name,
         "episodes": episodes,
         "seed": seed,
+        **({"object": target_object} if target_object is not None else {}),
         "nominal_success": nominal / episodes,
         "failures": dict(sorted(failures.items())),
         "recovered": {
@@ -157,8 +169,9 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--markdown", action="store_true", help="print a table, not JSON")
     p.add_argument("--by-contact", action="store_true", help="split failures that touched clutter")
+    p.add_argument("--object", default=None, help="shelf tasks: box, can or bottle")
     args = p.parse_args()
-    res = floor(args.task, args.episodes, args.seed, args.by_contact)
+    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object)
     print(markdown(res) if args.markdown else json.dumps(res))
 
 
