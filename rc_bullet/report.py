@@ -140,6 +140,9 @@ def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, A
     return rows
 
 
+NOTHING_LEARNED = 0.005  # a mean test success below this is no level to reach
+
+
 def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | None:
     """Control steps Lazy RC needs to reach RC's final (mean) test-split success."""
     rc, lazy = methods.get("rc", []), methods.get("lazy-rc", [])
@@ -148,8 +151,10 @@ def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | N
     g_rc, v_rc = _curve_grid(rc)
     g_lz, v_lz = _curve_grid(lazy)
     target = float(v_rc.mean(0)[-1])
-    rc_steps = steps_to_reach(g_rc, v_rc.mean(0), target)
-    lz_steps = steps_to_reach(g_lz, v_lz.mean(0), target)
+    # RC ending at (about) zero leaves no level to reach: any curve "reaches" it at once
+    learned = target >= NOTHING_LEARNED
+    rc_steps = steps_to_reach(g_rc, v_rc.mean(0), target) if learned else None
+    lz_steps = steps_to_reach(g_lz, v_lz.mean(0), target) if learned else None
     return {
         "rc_final_test_success": target,
         "rc_steps": rc_steps,
@@ -201,10 +206,16 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
         lz = "not reached" if s["lazy_steps"] is None else f"{s['lazy_steps']:.0f}"
         fewer = s["saving"]
         rc_at = "-" if s["rc_steps"] is None else f"{s['rc_steps']:.0f}"
+        if s["rc_final_test_success"] >= NOTHING_LEARNED:
+            reach = (
+                f"RC's mean curve first reaches it at {rc_at} control steps, Lazy RC's at "
+                f"{lz}{_relative(fewer)}"
+            )
+        else:
+            reach = "RC learned nothing on the test split, so there is no level to reach"
         out.write(
             f"RC's final mean test-split recovery success is {100 * s['rc_final_test_success']:.1f}"
-            f" % (budget {s['rc_budget']:.0f} control steps); RC's mean curve first reaches it at "
-            f"{rc_at} control steps, Lazy RC's at {lz}{_relative(fewer)}. Lazy RC's own final: "
+            f" % (budget {s['rc_budget']:.0f} control steps); {reach}. Lazy RC's own final: "
             f"{100 * s['lazy_final_test_success']:.1f} %. Averaged over the whole budget (the "
             f"area under the mean curve), RC scores {100 * s['rc_mean_test_success']:.1f} % and "
             f"Lazy RC {100 * s['lazy_mean_test_success']:.1f} %. The curves are measured on the "

@@ -10,7 +10,13 @@ import yaml
 from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
 from rc_bullet.evaluate import evaluate, load_policy
-from rc_bullet.report import collect, recovery_by_type, steps_to_reach, write_report
+from rc_bullet.report import (
+    collect,
+    lazy_savings,
+    recovery_by_type,
+    steps_to_reach,
+    write_report,
+)
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import plan_jobs, run_job
 from rc_bullet.train import is_complete, train
@@ -190,6 +196,22 @@ def test_intervals():
     grid = np.array([0.0, 10.0, 20.0])
     assert steps_to_reach(grid, np.array([0.0, 0.5, 1.0]), 0.75) == pytest.approx(15.0)
     assert steps_to_reach(grid, np.array([0.0, 0.5, 0.6]), 0.75) is None
+
+
+def _curve_run(points):
+    return {"curve": [{"sim_steps": x, "test_success": y} for x, y in points]}
+
+
+def test_lazy_savings_compares_crossings_only_where_rc_learned_something():
+    rc = [_curve_run([(0, 0.0), (100, 0.4), (200, 0.8)])]
+    lazy = [_curve_run([(0, 0.0), (100, 0.8), (200, 0.9)])]
+    s = lazy_savings({"rc": rc, "lazy-rc": lazy})
+    assert s["rc_steps"] == pytest.approx(200.0) and s["lazy_steps"] == pytest.approx(100.0)
+    assert s["saving"] == pytest.approx(0.5)
+    flat = [_curve_run([(0, 0.0), (100, 0.05), (200, 0.0)])]
+    s = lazy_savings({"rc": flat, "lazy-rc": lazy})
+    assert s["rc_steps"] is None and s["lazy_steps"] is None and s["saving"] is None
+    assert s["rc_mean_test_success"] > 0  # the area is still reported
 
 
 def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
