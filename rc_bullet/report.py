@@ -205,11 +205,10 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
         out.write(f"\n### Lazy RC on {task}\n\n")
         lz = "not reached" if s["lazy_steps"] is None else f"{s['lazy_steps']:.0f}"
         fewer = s["saving"]
-        rc_at = "-" if s["rc_steps"] is None else f"{s['rc_steps']:.0f}"
-        if s["rc_final_test_success"] >= NOTHING_LEARNED:
+        if s["rc_steps"] is not None:  # RC's curve always reaches its own final, if any
             reach = (
-                f"RC's mean curve first reaches it at {rc_at} control steps, Lazy RC's at "
-                f"{lz}{_relative(fewer)}"
+                f"RC's mean curve first reaches it at {s['rc_steps']:.0f} control steps, Lazy "
+                f"RC's at {lz}{_relative(fewer)}"
             )
         else:
             reach = "RC learned nothing on the test split, so there is no level to reach"

@@ -43,6 +43,7 @@ def test_failures_that_touch_clutter_are_told_apart_only_when_asked():
     kind_of = _floor_module().kind_of
     hit = FailureEvent("collision", "Place", 90, "31 N", ("box", "clutter1"))
     edge = FailureEvent("collision-slip", "Place", 90, "40 N", ("box", "shelf"))
-    assert kind_of(hit, by_contact=True) == "collision, clutter"
-    assert kind_of(edge, by_contact=True) == "collision-slip"
+    clutter = ("clutter0", "clutter1")  # the task's detector names them
+    assert kind_of(hit, clutter) == "collision, clutter"
+    assert kind_of(edge, clutter) == "collision-slip"
     assert kind_of(hit) == "collision"

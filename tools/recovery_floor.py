@@ -90,10 +90,10 @@ def scripted(task_name: str) -> dict[str, Policy]:
     return out
 
 
-def kind_of(failure: FailureEvent, by_contact: bool = False) -> str:
-    """The failure's type, with ``, clutter`` when ``by_contact`` and it touched clutter."""
-    touched = any(body.startswith("clutter") for body in failure.contacts)
-    return f"{failure.type}, clutter" if by_contact and touched else failure.type
+def kind_of(failure: FailureEvent, clutter: tuple[str, ...] = ()) -> str:
+    """The failure's type, with ``, clutter`` when it touched one of the ``clutter`` bodies."""
+    touched = any(body in clutter for body in failure.contacts)
+    return f"{failure.type}, clutter" if touched else failure.type
 
 
 def floor(
@@ -126,7 +126,7 @@ def floor(
                 continue
             if result.failure is None:
                 continue
-            kind = kind_of(result.failure, by_contact)
+            kind = kind_of(result.failure, task.detector.clutter if by_contact else ())
             failures[kind] += 1
             snap = task.save()
             noise_seed = int(rng.integers(2**63))
