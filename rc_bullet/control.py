@@ -58,6 +58,7 @@ class ArmController:
         g = self.gains
         self._k = np.array([g.stiffness_position] * 3 + [g.stiffness_rotation] * 3)
         self._sqrt_k = np.sqrt(self._k)
+        self._max_position_error = g.max_position_error
         self._damping = np.zeros((6, 6))
         self._m_diag = np.zeros(6)
         self._lower_soft = self.model.lower + g.limit_margin
@@ -113,6 +114,26 @@ class ArmController:
             c.position_gain,
         )
 
+    @property
+    def position_stiffness(self) -> np.ndarray:
+        """The position stiffness in use (N/m along world x, y, z)."""
+        return self._k[:3].copy()
+
+    def set_position_stiffness(self, stiffness: tuple[float, float, float] | None) -> None:
+        """Use ``stiffness`` (N/m along world x, y, z) from the next control step on; ``None``
+        restores the gains' ``stiffness_position``. The damping follows (it scales with the
+        square root of the stiffness), and the error clip grows as the stiffness falls, so the
+        force a far goal asks for keeps its bound (``stiffness_position`` times
+        ``max_position_error``). Skills set it for one phase and restore it, so it is not
+        snapshot state."""
+        k = self.gains.stiffness_position
+        new = np.full(3, k) if stiffness is None else np.asarray(stiffness, dtype=float)
+        if new.shape != (3,) or not np.all(np.isfinite(new)) or np.any(new <= 0):
+            raise SimError(f"position stiffness must be 3 finite values > 0 N/m, got {stiffness}")
+        self._k = np.concatenate([new, self._k[3:]])
+        self._sqrt_k = np.sqrt(self._k)
+        self._max_position_error = self.gains.max_position_error * max(1.0, k / float(new.min()))
+
     def open_gripper(self) -> None:
         self.set_gripper(self.model.desc.gripper_open)
 
@@ -139,8 +160,8 @@ class ArmController:
             self._update_damping(q, jac)
         gains = self.gains
         n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
-        if n_pos > gains.max_position_error:
-            e_pos *= gains.max_position_error / n_pos
+        if n_pos > self._max_position_error:
+            e_pos *= self._max_position_error / n_pos
         if n_rot > gains.max_rotation_error:
             e_rot *= gains.max_rotation_error / n_rot
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)

@@ -9,7 +9,10 @@ of a plan can be started from any state: that suffix is an RC *nominal option*.
 
 Phases:
 
-- :class:`Move`: interpolate the TCP goal to a pose at the configured speed, then settle.
+- :class:`Move`: interpolate the TCP goal to a pose at the configured speed, then settle;
+  optionally with a softer position stiffness for that move (a compliant push, which settles
+  for up to ``COMPLIANT_SETTLE`` s).
+- :class:`MoveBy`: the same, to an offset from wherever the goal is when the phase starts.
 - :class:`Grip`: command a finger opening and wait for the fingers (at most ``gripper_steps``).
 - :class:`Wait`: hold the current goal.
 """
@@ -32,9 +35,25 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Move:
-    """Move the TCP to ``pose`` (world frame); ``speed`` (m/s) overrides the skill speed."""
+    """Move the TCP to ``pose`` (world frame); ``speed`` (m/s) overrides the skill speed.
+
+    ``stiffness`` (N/m along world x, y, z) replaces the controller's position stiffness for
+    this move only. Afterwards the goal takes the measured TCP position along every axis made
+    softer, so that the restored stiffness does not press on from where contact stopped the
+    hand: the next phase starts from where the hand is, as an OSC skill's would.
+    """
 
     pose: Pose
+    speed: float | None = None
+    stiffness: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class MoveBy:
+    """Move the TCP goal by ``offset`` (m, world frame) from where the goal is when the phase
+    starts, keeping its orientation; ``speed`` (m/s) overrides the skill speed."""
+
+    offset: tuple[float, float, float]
     speed: float | None = None
 
 
@@ -52,7 +71,7 @@ class Wait:
     steps: int
 
 
-Phase = Move | Grip | Wait
+Phase = Move | MoveBy | Grip | Wait
 
 
 class Skill(Protocol):
@@ -69,6 +88,9 @@ class Skill(Protocol):
 
 
 GRIP_TOLERANCE = 0.001  # m per finger: a Grip phase whose fingers are this close is done
+# s: a compliant move settles this long at most (the authors' phase length): a soft spring
+# closes in slowly, and one stopped by contact never reaches the tolerance
+COMPLIANT_SETTLE = 1.0
 
 
 class _Stop(Exception):
@@ -105,26 +127,43 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
             raise _Stop("budget")
 
     ctl = task.controller
+
+    def move(b: Pose, speed: float, settle: int = cfg.settle_steps) -> None:
+        a = ctl.goal
+        dist = float(np.linalg.norm(b.position - a.position))
+        turn = rotation_angle(a.rotation, b.rotation)
+        n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
+        for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
+            ctl.set_goal(pose)
+            tick()
+        ctl.set_goal(b)
+        for _ in range(settle):
+            tcp = ctl.tcp_pose()
+            if (
+                np.linalg.norm(tcp.position - b.position) <= cfg.position_tolerance
+                and rotation_angle(tcp.rotation, b.rotation) <= cfg.rotation_tolerance
+            ):
+                break
+            tick()
+
     try:
         for phase in skill.phases(task):
-            if isinstance(phase, Move):
-                a, b = ctl.goal, phase.pose
-                dist = float(np.linalg.norm(b.position - a.position))
-                turn = rotation_angle(a.rotation, b.rotation)
-                speed = phase.speed or cfg.speed
-                n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
-                for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
-                    ctl.set_goal(pose)
-                    tick()
-                ctl.set_goal(b)
-                for _ in range(cfg.settle_steps):
-                    tcp = ctl.tcp_pose()
-                    if (
-                        np.linalg.norm(tcp.position - b.position) <= cfg.position_tolerance
-                        and rotation_angle(tcp.rotation, b.rotation) <= cfg.rotation_tolerance
-                    ):
-                        break
-                    tick()
+            if isinstance(phase, Move) and phase.stiffness is not None:
+                soft = np.asarray(phase.stiffness) < ctl.position_stiffness
+                ctl.set_position_stiffness(phase.stiffness)
+                try:
+                    settle = max(cfg.settle_steps, math.ceil(COMPLIANT_SETTLE * task.control_hz))
+                    move(phase.pose, phase.speed or cfg.speed, settle)
+                finally:
+                    goal = ctl.goal.position.copy()
+                    goal[soft] = ctl.tcp_pose().position[soft]
+                    ctl.set_goal(Pose(goal, ctl.goal.quat))
+                    ctl.set_position_stiffness(None)
+            elif isinstance(phase, Move):
+                move(phase.pose, phase.speed or cfg.speed)
+            elif isinstance(phase, MoveBy):
+                offset = np.asarray(phase.offset, dtype=float)
+                move(Pose(ctl.goal.position + offset, ctl.goal.quat), phase.speed or cfg.speed)
             elif isinstance(phase, Grip):
                 ctl.set_gripper(phase.opening)
                 for _ in range(cfg.gripper_steps):
@@ -191,6 +230,7 @@ __all__ = [
     "PRIMITIVE_NAMES",
     "Grip",
     "Move",
+    "MoveBy",
     "Phase",
     "Skill",
     "Wait",

@@ -67,3 +67,21 @@ def test_gripper_and_goal_inputs_are_checked(shelf_scene):
             ctl.set_gripper(float("nan"))
         with pytest.raises(TypeError, match="Pose"):
             ctl.set_goal([0.5, 0.0, 0.3])
+
+
+def test_position_stiffness_is_validated_and_restored_exactly():
+    with World(SceneSpec("empty", "shelf", Table(), (), ())) as world:
+        ctl = ArmController(world)
+        k = ctl.gains.stiffness_position
+        before = (ctl._k.copy(), ctl._sqrt_k.copy(), ctl._max_position_error)
+        ctl.set_position_stiffness((300.0, k, k))
+        assert ctl.position_stiffness.tolist() == [300.0, k, k]
+        # the error clip grows as the spring softens: the same bound on the force
+        assert ctl._max_position_error == pytest.approx(ctl.gains.max_position_error * k / 300.0)
+        for bad in ((0.0, k, k), (float("nan"), k, k), (300.0, k)):
+            with pytest.raises(SimError, match="stiffness"):
+                ctl.set_position_stiffness(bad)
+        ctl.set_position_stiffness(None)
+        after = (ctl._k, ctl._sqrt_k, ctl._max_position_error)
+        assert after[0].tolist() == before[0].tolist() and after[1].tolist() == before[1].tolist()
+        assert after[2] == before[2]

@@ -9,7 +9,7 @@ from rc_bullet.config import ConfigError, SceneConfig, TaskConfig
 from rc_bullet.registration import task_names
 from rc_bullet.rollout import episode_rng
 from rc_bullet.sim import physics_state
-from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target, run_plan, run_skill
+from rc_bullet.skills import PRIMITIVE_NAMES, Move, primitive_target, run_plan, run_skill
 from rc_bullet.snapshot import SnapshotError, max_state_difference
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose
@@ -147,7 +147,12 @@ def test_task_defaults_and_config_override():
     with pytest.raises(ValueError, match="unknown task"):
         make_task("stacks")
     with pytest.raises(ConfigError, match="takes no params"):
+        make_task("pick-place", TaskConfig(params={"base_height": [0.1, 0.1]}))
+    with pytest.raises(ConfigError, match=r"unknown key.*push_stiffness"):
         make_task("shelf", TaskConfig(params={"base_height": [0.1, 0.1]}))
+    for bad in (0.0, -5.0, float("nan")):
+        with pytest.raises(ConfigError, match="push_stiffness"):
+            make_task("shelf", TaskConfig(params={"push_stiffness": bad}))
     with pytest.raises(ConfigError, match="base_hieght"):
         make_task("stack", TaskConfig(params={"base_hieght": [0.1, 0.1]}))
 
@@ -248,3 +253,49 @@ def test_task_keeps_worlds_per_scene_and_refuses_a_snapshot_of_a_dropped_one():
         assert task.builds == 3
         with pytest.raises(SnapshotError, match="no longer kept"):
             task.restore(snaps[0][0])  # its world was closed to keep two
+
+
+def test_compliant_push_is_soft_along_the_approach_during_the_push_only():
+    # params.push_stiffness: Place pushes in at that stiffness along x, stiff across and up;
+    # every other control step, and the controller afterwards, uses the robot's own
+    cfg = dataclasses.replace(NOISE_FREE, params={"push_stiffness": 300.0})
+    with make_task("shelf", cfg) as task:
+        task.reset(episode_rng(0, 0))
+        stiff = task.cfg.impedance.stiffness_position
+        seen: list[tuple[str, tuple[float, ...]]] = []
+        task.observers.append(
+            lambda t: seen.append((t.current_skill, tuple(t.controller.position_stiffness)))
+        )
+        result = run_plan(task)
+        assert result.success  # noise-free, the compliant plan still places the box
+        place = [k for s, k in seen if s == "Place"]
+        assert (300.0, stiff, stiff) in place and place[-1] == (stiff,) * 3
+        assert all(k == (stiff,) * 3 for s, k in seen if s != "Place")
+        assert task.controller.position_stiffness.tolist() == [stiff] * 3
+
+
+def test_compliant_move_restores_the_stiffness_when_stopped():
+    # a compliant move cut short (here by the skill budget) still restores the stiffness, and
+    # the goal takes the measured TCP along the softened axis only
+    cfg = dataclasses.replace(NOISE_FREE, skills=dataclasses.replace(NOISE_FREE.skills, budget=3))
+    with make_task("shelf", cfg) as task:
+        task.reset(episode_rng(0, 0))
+        ctl = task.controller
+        far = Pose(ctl.goal.position + np.array([0.10, 0.0, 0.0]), ctl.goal.quat)
+
+        class Push:
+            name = "Push"
+
+            def phases(self, task):
+                return [Move(far, 0.2, (200.0, 1500.0, 1500.0))]
+
+            def achieved(self, task):
+                return False
+
+        out = run_skill(task, Push())
+        assert out.status == "budget"
+        assert ctl.position_stiffness.tolist() == [task.cfg.impedance.stiffness_position] * 3
+        tcp = ctl.tcp_pose().position
+        assert ctl.goal.position[0] == tcp[0]  # x: where the hand is
+        assert ctl.goal.position[0] < far.position[0] - 0.05
+        assert ctl.goal.position[1:].tolist() == far.position[1:].tolist()  # y, z: kept

@@ -8,6 +8,7 @@ quarter turn about the vertical before reaching in). Prints one JSON object (per
 failures recovered, by failure type), or with ``--markdown`` a table.
 
     python tools/recovery_floor.py --task shelf --episodes 200 --seed 1 --markdown
+    python tools/recovery_floor.py --task cluttered-shelf --config push.yaml --by-contact
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rc_bullet.config import TaskConfig
+from rc_bullet.config import TaskConfig, load_yaml
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, run_recovery
 from rc_bullet.evaluate import eval_rng, with_target_object
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
@@ -56,7 +57,7 @@ SEQUENCES["cluttered-shelf"] = (
     + [(("-z", "-z", side, side), "Place") for side in ("+y", "-y")]
     + [(("-z", "-z", side, side, "+x"), "Place") for side in ("+y", "-y")]
     # back off farther than Place pushes past the jam: Place then releases short of it
-    + [(("-z",) * n, "Place") for n in (4, 7, 8)]
+    + [(("-z",) * n, "Place") for n in (1, 2, 3, 4, 7, 8)]
 )
 # stack: the hand works top-down (TCP z down), so -z is up
 SEQUENCES["stack"] = [
@@ -102,18 +103,20 @@ def floor(
     seed: int,
     by_contact: bool = False,
     target_object: str | None = None,
+    cfg: TaskConfig | None = None,
 ) -> dict:
     """Run every scripted recovery from every failure of the evaluation episodes.
 
     ``by_contact`` splits each failure type by whether the robot or its load touched a clutter
     object when the detector fired (``collision, clutter``). ``target_object`` swaps the shelf
-    tasks' box for another object, as ``rc-bullet evaluate --object`` does.
+    tasks' box for another object, as ``rc-bullet evaluate --object`` does. ``cfg`` is the
+    task config (``rc-bullet evaluate --config``), the default without it.
     """
     policies = scripted(task_name)
     recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
     nominal = 0
-    cfg = TaskConfig()
+    cfg = cfg or TaskConfig()
     if target_object is not None:
         cfg = with_target_object(task_name, cfg, target_object)
     with make_task(task_name, cfg) as task:
@@ -170,8 +173,10 @@ def main() -> None:
     p.add_argument("--markdown", action="store_true", help="print a table, not JSON")
     p.add_argument("--by-contact", action="store_true", help="split failures that touched clutter")
     p.add_argument("--object", default=None, help="shelf tasks: box, can or bottle")
+    p.add_argument("--config", default=None, help="YAML file of TaskConfig keys")
     args = p.parse_args()
-    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object)
+    cfg = load_yaml(TaskConfig, args.config) if args.config else None
+    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object, cfg)
     print(markdown(res) if args.markdown else json.dumps(res))
 
 

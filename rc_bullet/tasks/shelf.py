@@ -18,14 +18,23 @@ meets it again; a recovery that first moves the hand up, or in, changes where Pl
 
 ``cluttered-shelf`` adds two clutter boxes standing on the shelf floor, anywhere across its
 width (the authors' scenes place them without avoiding the box's path); the skills ignore them.
+
+``params: {push_stiffness: K}`` (opt-in; the default keeps the robot's 1500 N/m) makes Place's
+push compliant along the approach, K N/m, as the authors' OSC is (kp = 150 s^-2 times the arm's
+task-space inertia, a few hundred N/m): a box stopped late in the push, when a clutter box it
+shoves meets the back wall, presses with K times the distance left, not with the robot's
+stiffness. Place's later phases then start from where the hand stopped.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
 from rc_bullet.scene import Shelf
-from rc_bullet.skills import Grip, Move, Phase, Skill, keep_orientation
+from rc_bullet.skills import Grip, Move, MoveBy, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Camera
 
@@ -50,6 +59,19 @@ GOAL_TILT = np.radians(11.0)
 # Not 0.20: the nominal release leaves the TCP 0.22 m away after the 0.20 m retract, but a
 # box pushed 2-3 cm back in the hand by a collision, then placed well, ends 0.17-0.19 away
 GOAL_RETRACTED = 0.15
+
+
+@dataclasses.dataclass(frozen=True)
+class ShelfParams:
+    """``TaskConfig.params`` of the shelf tasks. ``push_stiffness`` (N/m, or None for the
+    robot's own): position stiffness along the approach (world x) while Place pushes in."""
+
+    push_stiffness: float | None = None
+
+    def __post_init__(self) -> None:
+        k = self.push_stiffness
+        if k is not None and not (math.isfinite(k) and k > 0):
+            raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
 
 
 class ShelfPick:
@@ -105,6 +127,16 @@ class ShelfPlace:
     def phases(self, task: ShelfTask) -> list[Phase]:
         start = task.controller.goal.position
         inside = start + np.array([PLACE_IN, 0.0, 0.0])
+        k = task.params.push_stiffness
+        if k is not None:
+            # compliant push: the later phases start from where the push left the hand
+            stiff = task.cfg.impedance.stiffness_position
+            return [
+                Move(keep_orientation(task, inside), APPROACH_SPEED, (k, stiff, stiff)),
+                MoveBy((0.0, 0.0, -PLACE_DOWN), APPROACH_SPEED),
+                Grip(task.world.robot_desc.gripper_open),
+                MoveBy((-RETRACT, 0.0, 0.0)),
+            ]
         down = inside - [0.0, 0.0, PLACE_DOWN]
         return [
             Move(keep_orientation(task, inside), APPROACH_SPEED),
@@ -129,6 +161,7 @@ class ShelfTask(Task):
     name = "shelf"
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
+    Params = ShelfParams
     default_force_threshold = 30.0
     default_noise_std = (0.01, 0.0, 0.02)
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
