@@ -157,13 +157,13 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
                 finally:
                     goal = ctl.goal.position.copy()
                     goal[soft] = ctl.tcp_pose().position[soft]
-                    ctl.set_goal(Pose(goal, ctl.goal.quat))
+                    ctl.set_goal(keep_orientation(task, goal))
                     ctl.set_position_stiffness(None)
             elif isinstance(phase, Move):
                 move(phase.pose, phase.speed or cfg.speed)
             elif isinstance(phase, MoveBy):
                 offset = np.asarray(phase.offset, dtype=float)
-                move(Pose(ctl.goal.position + offset, ctl.goal.quat), phase.speed or cfg.speed)
+                move(keep_orientation(task, ctl.goal.position + offset), phase.speed or cfg.speed)
             elif isinstance(phase, Grip):
                 ctl.set_gripper(phase.opening)
                 for _ in range(cfg.gripper_steps):
