@@ -41,11 +41,17 @@ class Move:
     this move only. Afterwards the goal takes the measured TCP position along every axis made
     softer, so that the restored stiffness does not press on from where contact stopped the
     hand: the next phase starts from where the hand is, as an OSC skill's would.
+
+    ``path=False`` sets the goal to ``pose`` at once instead of moving it along a straight
+    path at ``speed`` (an OSC skill's absolute goal): against an obstacle the spring then
+    presses with the stiffness times the distance left, not times the lag behind a moving
+    goal. It is meant for soft moves: a stiff one jumps (the error clip bounds its force).
     """
 
     pose: Pose
     speed: float | None = None
     stiffness: tuple[float, float, float] | None = None
+    path: bool = True
 
 
 @dataclass(frozen=True)
@@ -128,14 +134,15 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
 
     ctl = task.controller
 
-    def move(b: Pose, speed: float, settle: int = cfg.settle_steps) -> None:
-        a = ctl.goal
-        dist = float(np.linalg.norm(b.position - a.position))
-        turn = rotation_angle(a.rotation, b.rotation)
-        n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
-        for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
-            ctl.set_goal(pose)
-            tick()
+    def move(b: Pose, speed: float, settle: int = cfg.settle_steps, path: bool = True) -> None:
+        if path:
+            a = ctl.goal
+            dist = float(np.linalg.norm(b.position - a.position))
+            turn = rotation_angle(a.rotation, b.rotation)
+            n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
+            for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
+                ctl.set_goal(pose)
+                tick()
         ctl.set_goal(b)
         for _ in range(settle):
             tcp = ctl.tcp_pose()
@@ -153,14 +160,14 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
                 ctl.set_position_stiffness(phase.stiffness)
                 try:
                     settle = max(cfg.settle_steps, math.ceil(COMPLIANT_SETTLE * task.control_hz))
-                    move(phase.pose, phase.speed or cfg.speed, settle)
+                    move(phase.pose, phase.speed or cfg.speed, settle, phase.path)
                 finally:
                     goal = ctl.goal.position.copy()
                     goal[soft] = ctl.tcp_pose().position[soft]
                     ctl.set_goal(keep_orientation(task, goal))
                     ctl.set_position_stiffness(None)
             elif isinstance(phase, Move):
-                move(phase.pose, phase.speed or cfg.speed)
+                move(phase.pose, phase.speed or cfg.speed, path=phase.path)
             elif isinstance(phase, MoveBy):
                 offset = np.asarray(phase.offset, dtype=float)
                 move(keep_orientation(task, ctl.goal.position + offset), phase.speed or cfg.speed)

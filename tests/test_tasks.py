@@ -141,6 +141,8 @@ def test_task_defaults_and_config_override():
         assert pp.cfg.obs_noise_std == (0.0, 0.0, 0.0) and pp.cfg.obs_yaw_noise_std == 0.0
         assert sh.cfg.obs_noise_std == (0.01, 0.0, 0.02) and sh.cfg.obs_yaw_noise_std == 0.0
         assert "yaw_noise" not in sh.get_state()  # shelf snapshots are as before
+        # version 2's Place: a compliant push whose goal is set at once
+        assert (sh.params.push_stiffness, sh.params.push_goal) == (300.0, "step")
     det = dataclasses.replace(TaskConfig().detector, force_threshold=12.0)
     with make_task("shelf", TaskConfig(detector=det)) as t:
         assert t.cfg.detector.force_threshold == 12.0
@@ -153,6 +155,8 @@ def test_task_defaults_and_config_override():
     for bad in (0.0, -5.0, float("nan")):
         with pytest.raises(ConfigError, match="push_stiffness"):
             make_task("shelf", TaskConfig(params={"push_stiffness": bad}))
+    with pytest.raises(ConfigError, match="push_goal must be one of"):
+        make_task("shelf", TaskConfig(params={"push_stiffness": 300.0, "push_goal": "jump"}))
     with pytest.raises(ConfigError, match="base_hieght"):
         make_task("stack", TaskConfig(params={"base_hieght": [0.1, 0.1]}))
 
@@ -255,10 +259,13 @@ def test_task_keeps_worlds_per_scene_and_refuses_a_snapshot_of_a_dropped_one():
             task.restore(snaps[0][0])  # its world was closed to keep two
 
 
-def test_compliant_push_is_soft_along_the_approach_during_the_push_only():
+@pytest.mark.parametrize("push_goal", ["path", "step", None])
+def test_compliant_push_is_soft_along_the_approach_during_the_push_only(push_goal):
     # params.push_stiffness: Place pushes in at that stiffness along x, stiff across and up;
-    # every other control step, and the controller afterwards, uses the robot's own
-    cfg = dataclasses.replace(NOISE_FREE, params={"push_stiffness": 300.0})
+    # every other control step, and the controller afterwards, uses the robot's own (None:
+    # the defaults, version 2's step-goal push)
+    params = {} if push_goal is None else {"push_stiffness": 300.0, "push_goal": push_goal}
+    cfg = dataclasses.replace(NOISE_FREE, params=params)
     with make_task("shelf", cfg) as task:
         task.reset(episode_rng(0, 0))
         stiff = task.cfg.impedance.stiffness_position
@@ -299,3 +306,45 @@ def test_compliant_move_restores_the_stiffness_when_stopped():
         assert ctl.goal.position[0] == tcp[0]  # x: where the hand is
         assert ctl.goal.position[0] < far.position[0] - 0.05
         assert ctl.goal.position[1:].tolist() == far.position[1:].tolist()  # y, z: kept
+
+
+@pytest.mark.parametrize("path", [True, False])
+def test_a_step_move_sets_its_goal_at_once(path):
+    # Move(path=False) is an absolute OSC goal: set on the first control step, then held;
+    # the default moves the goal along the straight path at the move's speed
+    with make_task("shelf", NOISE_FREE) as task:
+        task.reset(episode_rng(0, 0))
+        ctl = task.controller
+        start = ctl.goal.position.copy()
+        far = Pose(start + np.array([0.10, 0.0, 0.0]), ctl.goal.quat)
+        goals: list[np.ndarray] = []
+        task.observers.append(lambda t: goals.append(t.controller.goal.position.copy()))
+
+        class Push:
+            name = "Push"
+
+            def phases(self, task):
+                return [Move(far, 0.2, (300.0, 1500.0, 1500.0), path=path)]
+
+            def achieved(self, task):
+                return False
+
+        run_skill(task, Push())
+        first = goals[0] - start
+        if path:
+            assert 0.0 < first[0] <= 0.2 / task.control_hz + 1e-9  # one step along the path
+        else:
+            np.testing.assert_array_equal(goals[0], far.position)
+
+
+def test_version_1_push_is_stiff_throughout():
+    # params.push_stiffness: null is version 1's Place: the robot's own stiffness all along
+    cfg = dataclasses.replace(NOISE_FREE, params={"push_stiffness": None})
+    with make_task("shelf", cfg) as task:
+        task.reset(episode_rng(0, 0))
+        stiff = (task.cfg.impedance.stiffness_position,) * 3
+        seen: set[tuple[float, ...]] = set()
+        task.observers.append(lambda t: seen.add(tuple(t.controller.position_stiffness)))
+        assert run_plan(task).success
+        assert seen == {stiff}
+

@@ -19,11 +19,15 @@ meets it again; a recovery that first moves the hand up, or in, changes where Pl
 ``cluttered-shelf`` adds two clutter boxes standing on the shelf floor, anywhere across its
 width (the authors' scenes place them without avoiding the box's path); the skills ignore them.
 
-``params: {push_stiffness: K}`` (opt-in; the default keeps the robot's 1500 N/m) makes Place's
-push compliant along the approach, K N/m, as the authors' OSC is (kp = 150 s^-2 times the arm's
-task-space inertia, a few hundred N/m): a box stopped late in the push, when a clutter box it
-shoves meets the back wall, presses with K times the distance left, not with the robot's
-stiffness. Place's later phases then start from where the hand stopped.
+Place's push is compliant along the approach, 300 N/m (``params: {push_stiffness: K}``), and
+its goal is set 15 cm ahead at once (``push_goal: step``), as the authors' OSC skill sends one
+absolute goal per phase (kp = 150 s^-2 times the arm's task-space inertia: a few hundred N/m
+on a Panda). So the push presses with K times the distance left: hard on the floor's front
+edge, met early (the detector fires, as the authors' does, before the box turns far in the
+hand), softly on a jam met near the end, when a clutter box the box shoves reaches the back
+wall (the box is then released where it stopped, inside the goal's 5 cm). Place's later
+phases start from where the push left the hand. Version 1 pushed along an interpolated path
+at the robot's 1500 N/m: ``params: {push_stiffness: null}`` still does.
 """
 
 from __future__ import annotations
@@ -61,17 +65,29 @@ GOAL_TILT = np.radians(11.0)
 GOAL_RETRACTED = 0.15
 
 
+PUSH_GOALS = ("path", "step")
+
+
 @dataclasses.dataclass(frozen=True)
 class ShelfParams:
     """``TaskConfig.params`` of the shelf tasks. ``push_stiffness`` (N/m, or None for the
-    robot's own): position stiffness along the approach (world x) while Place pushes in."""
+    robot's own, with a path goal: version 1's push): position stiffness along the approach
+    (world x) while Place pushes in. 300 N/m is the authors' kp = 150 s^-2 times a 2 kg
+    (Panda-like) task-space inertia; our arm's own along x is about 9 kg.
+    ``push_goal`` (with a ``push_stiffness``): ``"path"`` moves the push's goal in at the
+    approach speed; ``"step"`` sets it PLACE_IN ahead at once, as the authors' absolute OSC
+    goal, so the push presses with the stiffness times the distance left: hard on an
+    obstacle met early (the floor's front edge), softly on one met near the end (a jam)."""
 
-    push_stiffness: float | None = None
+    push_stiffness: float | None = 300.0
+    push_goal: str = "step"
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
         if k is not None and not (math.isfinite(k) and k > 0):
             raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
+        if self.push_goal not in PUSH_GOALS:
+            raise ValueError(f"push_goal must be one of {PUSH_GOALS}, got {self.push_goal!r}")
 
 
 class ShelfPick:
@@ -132,7 +148,12 @@ class ShelfPlace:
             # compliant push: the later phases start from where the push left the hand
             stiff = task.cfg.impedance.stiffness_position
             return [
-                Move(keep_orientation(task, inside), APPROACH_SPEED, (k, stiff, stiff)),
+                Move(
+                    keep_orientation(task, inside),
+                    APPROACH_SPEED,
+                    (k, stiff, stiff),
+                    path=task.params.push_goal == "path",
+                ),
                 MoveBy((0.0, 0.0, -PLACE_DOWN), APPROACH_SPEED),
                 Grip(task.world.robot_desc.gripper_open),
                 MoveBy((-RETRACT, 0.0, 0.0)),
@@ -159,6 +180,8 @@ class ShelfTask(Task):
     """
 
     name = "shelf"
+    # 2: Place's compliant step-goal push (version 1: a stiff push along a path)
+    version = 2
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     Params = ShelfParams
