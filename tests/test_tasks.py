@@ -155,7 +155,7 @@ def test_task_defaults_and_config_override():
     for bad in (0.0, -5.0, float("nan")):
         with pytest.raises(ConfigError, match="push_stiffness"):
             make_task("shelf", TaskConfig(params={"push_stiffness": bad}))
-    with pytest.raises(ConfigError, match="push_goal must be one of"):
+    with pytest.raises(ConfigError, match=r"push_goal: .jump. is not one of"):
         make_task("shelf", TaskConfig(params={"push_stiffness": 300.0, "push_goal": "jump"}))
     with pytest.raises(ConfigError, match="base_hieght"):
         make_task("stack", TaskConfig(params={"base_hieght": [0.1, 0.1]}))

@@ -23,17 +23,18 @@ Place's push is compliant along the approach, 300 N/m (``params: {push_stiffness
 its goal is set 15 cm ahead at once (``push_goal: step``), as the authors' OSC skill sends one
 absolute goal per phase (kp = 150 s^-2 times the arm's task-space inertia: a few hundred N/m
 on a Panda). So the push presses with K times the distance left: hard on the floor's front
-edge, met early (the detector fires, as the authors' does, before the box turns far in the
-hand), softly on a jam met near the end, when a clutter box the box shoves reaches the back
-wall (the box is then released where it stopped, inside the goal's 5 cm). Place's later
-phases start from where the push left the hand. Version 1 pushed along an interpolated path
-at the robot's 1500 N/m: ``params: {push_stiffness: null}`` still does.
+edge, met early (the detector fires before the box turns far in the hand), and softly on a
+jam met near the end, when a clutter box the box shoves reaches the back wall (the box is
+then released where it stopped, inside the goal's 5 cm). Place's later phases start from
+where the push left the hand. Version 1 pushed along an interpolated path at the robot's
+1500 N/m: ``params: {push_stiffness: null}`` still does.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -65,7 +66,8 @@ GOAL_TILT = np.radians(11.0)
 GOAL_RETRACTED = 0.15
 
 
-PUSH_GOALS = ("path", "step")
+PushGoal = Literal["path", "step"]
+PUSH_GOALS = get_args(PushGoal)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +82,7 @@ class ShelfParams:
     obstacle met early (the floor's front edge), softly on one met near the end (a jam)."""
 
     push_stiffness: float | None = 300.0
-    push_goal: str = "step"
+    push_goal: PushGoal = "step"
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
