@@ -256,6 +256,9 @@ class RecoveryEnv(gym.Env):
     own few scenes built instead of rebuilding one at almost every reset.
 
     ## Version History
+    - v2 (shelf tasks only; pick-place stays v1): Place pushes as the authors' OSC phase does,
+      compliant along the approach (300 N/m) towards a goal set 15 cm ahead at once, so it
+      presses with the distance left; its later phases start from where the hand stopped.
     - v1: the paper's recovery problem. Shelf tasks: noise std (1, 0, 2) cm along (approach,
       lateral, vertical); only Pick reads the estimate, Move goes to a pre-place pose from the
       shelf's pose, Place is relative to the hand; the shelf stands on a 5-10 cm pedestal and
