@@ -146,26 +146,19 @@ class ShelfPlace:
         start = task.controller.goal.position
         inside = start + np.array([PLACE_IN, 0.0, 0.0])
         k = task.params.push_stiffness
-        if k is not None:
-            # compliant push: the later phases start from where the push left the hand
-            stiff = task.cfg.impedance.stiffness_position
-            return [
-                Move(
-                    keep_orientation(task, inside),
-                    APPROACH_SPEED,
-                    (k, stiff, stiff),
-                    path=task.params.push_goal == "path",
-                ),
-                MoveBy((0.0, 0.0, -PLACE_DOWN), APPROACH_SPEED),
-                Grip(task.world.robot_desc.gripper_open),
-                MoveBy((-RETRACT, 0.0, 0.0)),
-            ]
-        down = inside - [0.0, 0.0, PLACE_DOWN]
+        stiff = task.cfg.impedance.stiffness_position
+        # the later phases start from where the push left the hand (where a stiff push
+        # ends, at its goal, this is the plan's own down and retract poses)
         return [
-            Move(keep_orientation(task, inside), APPROACH_SPEED),
-            Move(keep_orientation(task, down), APPROACH_SPEED),
+            Move(
+                keep_orientation(task, inside),
+                APPROACH_SPEED,
+                None if k is None else (k, stiff, stiff),
+                path=k is None or task.params.push_goal == "path",
+            ),
+            MoveBy((0.0, 0.0, -PLACE_DOWN), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
-            Move(keep_orientation(task, down - [RETRACT, 0.0, 0.0])),
+            MoveBy((-RETRACT, 0.0, 0.0)),
         ]
 
     def achieved(self, task: ShelfTask) -> bool:
