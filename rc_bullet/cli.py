@@ -17,6 +17,7 @@ from rc_bullet.config import (
     TrainConfig,
     from_dict,
     load_yaml,
+    read_yaml_mapping,
 )
 from rc_bullet.registration import task_names
 from rc_bullet.scene import LAYOUTS, SceneError
@@ -301,6 +302,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         lambda i, _: show(i),
         prefixes=args.prefixes,
         target_object=args.object,
+        config_overrides=read_yaml_mapping(args.config) if args.config else None,
     )
     if args.json:
         print(json.dumps(res))
@@ -467,6 +469,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="shelf tasks: evaluate with this target object instead of the trained one "
         "(box, can, bottle)",
+    )
+    e.add_argument(
+        "--config",
+        help="YAML file of TaskConfig keys laid over the trained ones (a deliberate "
+        "mismatch, e.g. sim: {object_spinning_friction: 0.03}); eval.json is not written",
     )
     e.add_argument(
         "--prefixes",

@@ -104,12 +104,22 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str | None = None) -> T
         raise ConfigError(f"{where}: {e}") from e
 
 
+# Field metadata of a key added after data were written: left out of the plain form while it
+# holds its default (the behaviour before it existed), so the digests of configs that do not
+# use it (scene keys, cache names, dataset keys) stay those of the data already on disk.
+LATER = {"later": True}
+
+
 def to_dict(cfg: Any) -> dict[str, Any]:
-    """Plain-data (JSON/YAML-safe) form of a config dataclass; tuples become lists."""
+    """Plain-data (JSON/YAML-safe) form of a config dataclass; tuples become lists. Fields
+    marked :data:`LATER` are left out while they hold their default."""
+
+    def kept(v: Any, f: dataclasses.Field) -> bool:
+        return not (f.metadata.get("later") and getattr(v, f.name) == f.default)
 
     def plain(v: Any) -> Any:
         if dataclasses.is_dataclass(v):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v) if kept(v, f)}
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]
         return v
@@ -119,6 +129,20 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 def load_yaml(cls: type[T], path: str | Path, overrides: dict[str, Any] | None = None) -> T:
     """Defaults <- YAML file <- ``overrides`` (a flat or nested mapping)."""
+    merged = _merge(read_yaml_mapping(path), overrides or {})
+    return from_dict(cls, merged, where=str(path))
+
+
+def with_overrides(cfg: T, overrides: dict[str, Any], where: str = "overrides") -> T:
+    """``cfg`` with the (flat or nested) keys of ``overrides`` laid over it, checked as a
+    config file is (unknown keys and bad types raise ConfigError naming ``where``)."""
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(overrides).__name__}")
+    return from_dict(type(cfg), _merge(to_dict(cfg), overrides), where=where)
+
+
+def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
+    """The top-level mapping of the YAML file at ``path`` (ConfigError if it is not one)."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text()) or {}
@@ -128,8 +152,7 @@ def load_yaml(cls: type[T], path: str | Path, overrides: dict[str, Any] | None =
         raise ConfigError(f"{path}: not valid YAML ({e})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping")
-    merged = _merge(data, overrides or {})
-    return from_dict(cls, merged, where=str(path))
+    return data
 
 
 def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
@@ -167,11 +190,17 @@ class SimConfig:
     # weight (the in-hand slip and the drops of objects held off their centre of mass); 0.01
     # is a pad patch of about 1.5 cm radius
     finger_spinning_friction: float = 0.01
+    # torsional friction of the movable objects (m), added to the pads' in Bullet's combined
+    # coefficient (pad spinning x object friction + object spinning x pad friction): a knob
+    # for how well a grasp resists turning about the jaw axis where a pad meets a curved
+    # object at one point (0: Bullet's default, the tasks' value)
+    object_spinning_friction: float = dataclasses.field(default=0.0, metadata=LATER)
 
     def __post_init__(self) -> None:
         _positive(self, "time_step", "control_hz", "solver_iterations", "finger_friction")
-        if self.finger_spinning_friction < 0:
-            raise ConfigError("SimConfig.finger_spinning_friction must be >= 0")
+        for name in ("finger_spinning_friction", "object_spinning_friction"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"SimConfig.{name} must be >= 0, got {getattr(self, name)}")
         if self.time_step > 1.0 / 240.0 + 1e-12:
             raise ConfigError(f"SimConfig.time_step must be <= 1/240 s, got {self.time_step}")
         ratio = 1.0 / (self.control_hz * self.time_step)

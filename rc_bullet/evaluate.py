@@ -22,7 +22,7 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml
+from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml, with_overrides
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryEnv, RecoveryMDP, run_recovery
 from rc_bullet.files import write_json
@@ -143,6 +143,7 @@ def evaluate(
     save: bool = True,
     prefixes: str | Path | None = None,
     target_object: str | None = None,
+    config_overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the policies of ``runs`` on the same ``episodes`` fresh episodes.
 
@@ -158,6 +159,10 @@ def evaluate(
     object the policies were trained on for another (the observation layout is the same; the
     nominal skills read the object's size from the scene); the result then has ``"object"``
     and ``eval.json`` is not written (the run's own evaluation stays what reports read).
+    ``config_overrides`` (TaskConfig keys, nested as in a config file) are laid over the
+    trained task configuration, a deliberate mismatch as ``target_object`` is (for example
+    ``{"sim": {"object_spinning_friction": 0.03}}``); the result then has
+    ``"config_overrides"`` and ``eval.json`` is not written either.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -171,6 +176,9 @@ def evaluate(
     cfg = configs[0] if configs else TaskConfig()
     if target_object is not None:
         cfg = with_target_object(task_name, cfg, target_object)
+        save = False
+    if config_overrides:
+        cfg = with_overrides(cfg, config_overrides, where="evaluation overrides")
         save = False
     start = time.perf_counter()
 
@@ -265,6 +273,7 @@ def evaluate(
     return {
         "task": task_name,
         **({"object": target_object} if target_object is not None else {}),
+        **({"config_overrides": config_overrides} if config_overrides else {}),
         "episodes": episodes,
         "seed": seed,
         "nominal_success": nominal / episodes,

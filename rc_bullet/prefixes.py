@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rc_bullet.config import TaskConfig, to_dict
+from rc_bullet.config import ConfigError, TaskConfig, from_dict, to_dict
 from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, sha256_file
 from rc_bullet.rollout import outcome_label
 from rc_bullet.skills import run_plan
@@ -128,7 +128,14 @@ class NominalPrefixes:
             self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache"
         )
         want = prefix_key(task_name, cfg, seed, episodes)
-        diff = _differences({k: meta.get(k) for k in want}, want)
+        have = {k: meta.get(k) for k in want}
+        stored = have["task_config"]
+        if isinstance(stored, dict):
+            try:  # a key added since the cache was built has its default: the old behaviour
+                have["task_config"] = to_dict(from_dict(TaskConfig, stored))
+            except ConfigError:
+                pass  # compared as stored: the differences name what is wrong
+        diff = _differences(have, want)
         if diff:
             raise PrefixError(
                 f"{self.path}: built for other settings ({'; '.join(diff)}); refusing to reuse"

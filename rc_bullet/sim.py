@@ -181,6 +181,8 @@ class World:
                     linearDamping=0.0,
                     angularDamping=0.0,
                 )
+                if self.cfg.object_spinning_friction:
+                    c.changeDynamics(bid, -1, spinningFriction=self.cfg.object_spinning_friction)
 
     def _load(self, path: Path, what: str, fixed: bool) -> int:
         try:

@@ -7,9 +7,11 @@ from rc_bullet.config import (
     ImpedanceConfig,
     SceneConfig,
     SimConfig,
+    TaskConfig,
     from_dict,
     load_yaml,
     to_dict,
+    with_overrides,
 )
 
 
@@ -58,3 +60,22 @@ def test_yaml_errors_name_the_file(tmp_path):
         load_yaml(SceneConfig, tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match=r"low 0\.3 > high 0\.2"):
         SceneConfig(shelf_height=(0.3, 0.2))
+
+
+def test_overrides_lay_nested_keys_over_a_config():
+    base = TaskConfig(obs_noise_std=(0.01, 0.0, 0.02))
+    cfg = with_overrides(base, {"sim": {"object_spinning_friction": 0.03}})
+    assert cfg.sim.object_spinning_friction == 0.03
+    assert cfg.obs_noise_std == (0.01, 0.0, 0.02)  # the rest is the base's
+    assert cfg.sim.finger_friction == base.sim.finger_friction
+    assert with_overrides(base, {}) == base
+    # a key added later is left out of the plain form at its default: digests of the data
+    # written before it existed do not change
+    assert "object_spinning_friction" not in to_dict(base)["sim"]
+    assert to_dict(cfg)["sim"]["object_spinning_friction"] == 0.03
+    for c in (base, cfg):
+        assert from_dict(TaskConfig, to_dict(c)) == c
+    with pytest.raises(ConfigError, match=r"object_spining_friction"):
+        with_overrides(base, {"sim": {"object_spining_friction": 0.03}}, where="my.yaml")
+    with pytest.raises(ConfigError, match="must be >= 0"):
+        with_overrides(base, {"sim": {"object_spinning_friction": -0.1}})

@@ -56,6 +56,21 @@ def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
     assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
     with pytest.raises(PrefixError, match=r"task_config\.noise_period: cache 20, needed 10"):
         NominalPrefixes(cache, "shelf", dataclasses.replace(resolved, noise_period=10), 3, 4)
+    # a key added later is left out at its default (caches built before it stay valid), an
+    # explicit default matches, and another value is refused
+    path = cache / "manifest.json"
+    meta = json.loads(path.read_text())
+    assert "object_spinning_friction" not in meta["task_config"]["sim"]
+    for value, ok in ((0.0, True), (0.03, False)):
+        meta["task_config"]["sim"]["object_spinning_friction"] = value
+        path.write_text(json.dumps(meta))
+        if ok:
+            assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
+        else:
+            with pytest.raises(PrefixError, match=r"sim\.object_spinning_friction: in the cach"):
+                NominalPrefixes(cache, "shelf", resolved, 3, 4)
+    del meta["task_config"]["sim"]["object_spinning_friction"]
+    path.write_text(json.dumps(meta))
     bullet = next(cache.glob("failures/*/state.bullet"))
     bullet.write_bytes(bullet.read_bytes()[:-7])
     with pytest.raises(PrefixError, match="checksum"):

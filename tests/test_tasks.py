@@ -347,4 +347,3 @@ def test_version_1_push_is_stiff_throughout():
         task.observers.append(lambda t: seen.add(tuple(t.controller.position_stiffness)))
         assert run_plan(task).success
         assert seen == {stiff}
-

@@ -267,6 +267,23 @@ def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
         evaluate("pick-place", [], 1, seed=0, target_object="can")
 
 
+def test_evaluate_under_config_overrides(datasets, tmp_path, capsys):
+    run = tmp_path / "rc"
+    train(tiny(datasets, "rc"), run, progress=False)
+    over = tmp_path / "torsion.yaml"
+    over.write_text("sim: {object_spinning_friction: 0.03}\n")
+    argv = ["evaluate", "--task", "shelf", "--policy", str(run), "--episodes", "2", "--seed",
+            "2", "--object", "can", "--json", "--quiet", "--config", str(over)]  # fmt: skip
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["config_overrides"] == {"sim": {"object_spinning_friction": 0.03}}
+    assert res["object"] == "can" and res["episodes"] == 2
+    assert not (run / "eval.json").exists()  # a mismatched evaluation never replaces it
+    over.write_text("sim: {object_spining_friction: 0.03}\n")
+    assert main(argv) == 2
+    assert "object_spining_friction" in capsys.readouterr().err
+
+
 def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
     from rc_bullet.sweep import SweepError, sweep
 
