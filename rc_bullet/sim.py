@@ -174,15 +174,15 @@ class World:
             mu = self.cfg.table_friction if static else self.cfg.object_friction
             c.changeDynamics(bid, -1, lateralFriction=mu)
             if not static:
+                spin = self.cfg.object_spinning_friction  # set only when used (0: Bullet's default)
                 c.changeDynamics(
                     bid,
                     -1,
                     activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
                     linearDamping=0.0,
                     angularDamping=0.0,
+                    **({"spinningFriction": spin} if spin else {}),
                 )
-                if self.cfg.object_spinning_friction:
-                    c.changeDynamics(bid, -1, spinningFriction=self.cfg.object_spinning_friction)
 
     def _load(self, path: Path, what: str, fixed: bool) -> int:
         try:
@@ -215,10 +215,8 @@ class World:
         """Disconnect and delete the scene files; the world is unusable afterwards."""
         if not self._closed:
             self._closed = True
-            try:
+            with contextlib.suppress(pybullet.error):
                 self._client.disconnect()
-            except pybullet.error:
-                pass
             self._tmp.cleanup()
 
     def __enter__(self) -> World:
