@@ -282,6 +282,12 @@ def test_evaluate_under_config_overrides(datasets, tmp_path, capsys):
     over.write_text("sim: {object_spining_friction: 0.03}\n")
     assert main(argv) == 2
     assert "object_spining_friction" in capsys.readouterr().err
+    clutter = tmp_path / "cluttered"
+    train(tiny(datasets, "rc", task="cluttered-shelf", failures=str(datasets["cluttered-shelf"])),
+          clutter, progress=False)  # fmt: skip
+    with pytest.raises(ValueError, match=r"observes 26 values.*observes 22: an override"):
+        over = {"scene": {"clutter_count": 1}}  # one clutter box fewer to observe
+        evaluate("cluttered-shelf", [clutter], 1, seed=2, config_overrides=over)
 
 
 def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
