@@ -185,21 +185,6 @@ def evaluate(
     def rng_of(i: int) -> np.random.Generator:
         return eval_rng(seed, i)
 
-    with make_task(task_name, cfg) as probe:  # before any simulation: the layout must match
-        obs_size = probe.obs_size
-    for p in policies:
-        n_obs = p.model.observation_space.shape[0]  # type: ignore[index]
-        if n_obs != obs_size:
-            raise ValueError(
-                f"{p.run} observes {n_obs} values, but {task_name} as configured here "
-                f"observes {obs_size}: an override that changes the observation layout "
-                "cannot be evaluated with this policy"
-            )
-    cache = (
-        None
-        if prefixes is None
-        else nominal_prefixes(prefixes, task_name, cfg, seed, episodes, rng_of)
-    )
     task = make_task(task_name, cfg)
     nominal, failed = 0, 0
     recovered = [0] * len(policies)
@@ -208,6 +193,19 @@ def evaluate(
     # per failure: episode, nominal outcome, recovered, control steps, actions (paired tests)
     detail: list[list[dict[str, Any]]] = [[] for _ in policies]
     try:
+        for p in policies:  # before any simulation: the layout must match
+            n_obs = p.model.observation_space.shape[0]  # type: ignore[index]
+            if n_obs != task.obs_size:
+                raise ValueError(
+                    f"{p.run} observes {n_obs} values, but {task_name} as configured here "
+                    f"observes {task.obs_size}: an override that changes the observation "
+                    "layout cannot be evaluated with this policy"
+                )
+        cache = (
+            None
+            if prefixes is None
+            else nominal_prefixes(prefixes, task_name, cfg, seed, episodes, rng_of)
+        )
         for i, outcome, noise_seed, state in _prefixes(task, episodes, rng_of, cache):
             if outcome == "success":
                 nominal += 1
