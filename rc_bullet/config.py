@@ -237,6 +237,12 @@ class ImpedanceConfig:
     2003); it is recomputed once per control step. ``max_position_error`` (m) and
     ``max_rotation_error`` (rad) clip the error so a far goal gives a bounded force.
     ``torque_every`` is how many physics steps each evaluation of the law is held for.
+    ``model_every`` is how many physics steps (within a control step) one evaluation of the
+    arm's model (TCP pose, Jacobian, gravity) serves: in between, the error moves with the
+    held Jacobian, ``e = e_k - J_k (q - q_k)``, and the velocity is ``J_k dq``, both from the
+    state measured at every physics step, so stiffness and damping act at the physics rate.
+    1 (the default) evaluates the model at every physics step; the control rate's
+    ``substeps`` evaluates it once per control step, which roughly halves the loop's cost.
     Within ``limit_margin`` (rad) of a joint limit a spring-damper of natural frequency
     ``limit_frequency`` (rad/s, scaled by the joint's own inertia) pushes the joint back, so a
     goal near the workspace edge cannot drive it into the stop.
@@ -251,6 +257,7 @@ class ImpedanceConfig:
     torque_every: int = 1
     limit_margin: float = 0.15
     limit_frequency: float = 100.0
+    model_every: int = dataclasses.field(default=1, metadata=LATER)
 
     def __post_init__(self) -> None:
         _positive(
@@ -264,6 +271,7 @@ class ImpedanceConfig:
             "torque_every",
             "limit_margin",
             "limit_frequency",
+            "model_every",
         )
 
 

@@ -1,7 +1,8 @@
 """Cartesian impedance control of the TCP and force-limited gripper commands.
 
 The law, evaluated from the measured state before every physics step (held for
-``torque_every`` of them) with PyBullet's motors off::
+``torque_every`` of them) with PyBullet's motors off (the model, J and g, may be held for
+``model_every`` physics steps, the error then moving with the held J)::
 
     e   = [p_goal - p ; log(R_goal R^T)]          (world frame, clipped)
     v   = J(q) dq                                  (LOCAL_WORLD_ALIGNED at the TCP)
@@ -20,6 +21,7 @@ carry its goal and gripper command.
 from __future__ import annotations
 
 import math
+from operator import sub
 from typing import Any
 
 import numpy as np
@@ -152,24 +154,44 @@ class ArmController:
         before every physics step, so it keeps to few NumPy calls."""
         k = self._physics_step
         self._physics_step = k + 1
-        every = self.gains.torque_every
-        if k % every:
+        gains = self.gains
+        if k % gains.torque_every:
             return self._held
+        if k % gains.model_every:
+            return self._held_model_law(q, dq)
         e_pos, e_rot, jac, g = self.model.task_state(q, *self._goal_cache)
         if k == 0:
             self._update_damping(q, jac)
-        gains = self.gains
+        if gains.model_every > 1:
+            # e(q) ~ e_k - J_k (q - q_k): keep e_k + J_k q_k, J^T K and J^T D J
+            e_hold = np.concatenate([e_pos, e_rot]) + jac @ q
+            self._model_hold = (e_hold, jac, jac.T * self._k, jac.T @ self._damping @ jac, g)
         n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
         if n_pos > self._max_position_error:
             e_pos *= self._max_position_error / n_pos
         if n_rot > gains.max_rotation_error:
             e_rot *= gains.max_rotation_error / n_rot
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
-        tau = jac.T @ wrench + g
+        return self._finish(jac.T @ wrench + g, q, dq)
+
+    def _held_model_law(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """The law between two evaluations of the model (``ImpedanceConfig.model_every``)."""
+        e_hold, jac, jac_t_k, damping_joint, g = self._model_hold
+        e = e_hold - jac @ q
+        e_pos, e_rot = e[:3], e[3:]  # views: the clips below scale e in place
+        n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
+        if n_pos > self._max_position_error:
+            e_pos *= self._max_position_error / n_pos
+        if n_rot > self.gains.max_rotation_error:
+            e_rot *= self.gains.max_rotation_error / n_rot
+        return self._finish(jac_t_k @ e - damping_joint @ dq + g, q, dq)
+
+    def _finish(self, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``tau`` plus the joint-limit springs where needed, clipped to the torque limit."""
+        gains = self.gains
         qs = q.tolist()
-        if any(a < b for a, b in zip(qs, self._lower_list, strict=True)) or any(
-            a > b for a, b in zip(qs, self._upper_list, strict=True)
-        ):
+        # a < b exactly when a - b < 0 (finite doubles); map() keeps the test in C
+        if min(map(sub, qs, self._lower_list)) < 0.0 or min(map(sub, self._upper_list, qs)) < 0.0:
             # one-sided spring-dampers near the joint limits, shaped by each joint's inertia
             below = np.maximum(self._lower_soft - q, 0.0)
             above = np.maximum(q - self._upper_soft, 0.0)

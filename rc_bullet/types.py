@@ -21,7 +21,7 @@ from rc_bullet.vocab import FailureType, SkillStatus, TransitionKind
 
 
 def _vec(x: Any, n: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float).reshape(-1)
+    a = np.array(x, dtype=float).reshape(-1)  # a copy: never aliases its source
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} entries, got shape {np.shape(x)}")
     if not np.isfinite(a).all():

@@ -27,6 +27,8 @@ def test_unknown_key_is_an_error_naming_it():
         ({"stiffness_position": math.nan}, "finite"),
         ({"stiffness_position": -1.0}, "positive"),
         ({"torque_every": 1.5}, "integer"),
+        ({"model_every": 0}, "positive"),
+        ({"model_every": 2.5}, "integer"),
     ],
 )
 def test_bad_values_are_errors(data, match):
@@ -72,6 +74,9 @@ def test_overrides_lay_nested_keys_over_a_config():
     # a key added later is left out of the plain form at its default: digests of the data
     # written before it existed do not change
     assert "object_spinning_friction" not in to_dict(base)["sim"]
+    assert "model_every" not in to_dict(base)["impedance"]
+    held = with_overrides(base, {"impedance": {"model_every": 12}})
+    assert to_dict(held)["impedance"]["model_every"] == 12
     assert to_dict(cfg)["sim"]["object_spinning_friction"] == 0.03
     for c in (base, cfg):
         assert from_dict(TaskConfig, to_dict(c)) == c

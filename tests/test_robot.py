@@ -52,3 +52,13 @@ def test_gravity_holds_the_home_pose_exactly(shelf_scene):
         start = ctl.q()
         ctl.step(40)
         np.testing.assert_allclose(ctl.q(), start, atol=1e-6)
+
+
+def test_poses_from_the_model_do_not_alias_its_data():
+    # Pinocchio hands out views of its data: a Pose keeping one would follow later evaluations
+    arm = ArmModel()
+    home = np.array(arm.desc.home)
+    first = arm.tcp_pose(home)
+    kept = first.position.copy()
+    arm.tcp_pose(home + 0.2)
+    assert np.array_equal(first.position, kept)

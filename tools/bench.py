@@ -2,7 +2,9 @@
 """Benchmarks of the world layer, printed as ratios measured in the same run.
 
 1. Control steps/s through the wrapper + impedance controller vs raw ``stepSimulation`` of
-   the same scene (free-space motion; goal >= 0.75), and where the loop's time goes.
+   the same scene (free-space motion; goal >= 0.75), and where the loop's time goes: with
+   the model evaluated at every physics step (the default) and once per control step
+   (``ImpedanceConfig.model_every = substeps``), with how far the two motions part.
 2. A reset into a recorded state of a different scene: pooled worlds + ``restoreState`` vs
    rebuilding the world (goal <= 10 ms median, bit-exact).
 3. IK solve time.
@@ -19,6 +21,7 @@ import time
 
 import numpy as np
 
+from rc_bullet.config import ImpedanceConfig
 from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import sample_scene
@@ -27,15 +30,19 @@ from rc_bullet.snapshot import max_state_difference
 from rc_bullet.types import Pose
 
 
-def bench_control(n_control: int) -> dict:
+def bench_control(n_control: int, held_model: bool = False) -> dict:
     spec = sample_scene(np.random.default_rng(0), "shelf")
     with World(spec) as world:
-        ctl = ArmController(world)
+        gains = ImpedanceConfig(model_every=world.cfg.substeps if held_model else 1)
+        ctl = ArmController(world, gains=gains)
         home = world.save()
         goal = Pose(ctl.goal.position + np.array([0.0, 0.15, -0.10]), ctl.goal.quat)
         ctl.set_goal(goal)
         t = time.perf_counter()
-        ctl.step(n_control)
+        path = []
+        for _ in range(n_control):
+            ctl.step(1)
+            path.append(world.joint_state(world.robot, ctl._arm).position)
         wrapped = n_control / (time.perf_counter() - t)
         # the same motion again, timing the law inside the loop (the model evaluation, the
         # damping refresh once per control step, the NumPy arithmetic)
@@ -78,7 +85,24 @@ def bench_control(n_control: int) -> dict:
         "raw_us_per_physics_step": raw_us,
         # what is left: reading the joint state, sending the torques, the loop itself
         "io_us_per_physics_step": loop_s / steps * 1e6 - law_us - raw_us,
+        "path": np.array(path),
     }
+
+
+def bench_control_modes(n_control: int) -> dict:
+    """Both evaluations of the model, interleaved twice (the faster of each pair kept) so a
+    noisy machine's drift falls on both; plus the TCP distance between the two motions."""
+    runs = {m: [bench_control(n_control, m == "held") for _ in range(2)] for m in ("every", "held")}
+    out = {m: max(r, key=lambda x: x["ratio"]) for m, r in runs.items()}
+    arm = ArmModel()
+    gap = max(
+        float(np.linalg.norm(arm.tcp_pose(a).position - arm.tcp_pose(b).position))
+        for a, b in zip(out["every"]["path"], out["held"]["path"], strict=True)
+    )
+    for r in out.values():
+        del r["path"]
+    out["held"]["max_tcp_gap_m"] = gap
+    return out
 
 
 def bench_reset(repeats: int) -> dict:
@@ -144,20 +168,26 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     res = {
-        "control": bench_control(args.repeats),
+        "control": bench_control_modes(args.repeats),
         "reset": bench_reset(args.repeats),
         "ik": bench_ik(max(20, args.repeats // 4)),
     }
     if args.json:
         print(json.dumps(res))
         return
-    c, r, k = res["control"], res["reset"], res["ik"]
+    r, k = res["reset"], res["ik"]
+    for mode, label in (("every", "model every physics step"), ("held", "model per control step")):
+        c = res["control"][mode]
+        print(
+            f"control ({label}): {c['control_steps_per_s']:.0f} control steps/s with impedance "
+            f"vs {c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.75); "
+            f"per physics step: physics {c['raw_us_per_physics_step']:.1f} us, law "
+            f"{c['law_us_per_physics_step']:.1f} us, state read + torques "
+            f"{c['io_us_per_physics_step']:.1f} us"
+        )
     print(
-        f"control: {c['control_steps_per_s']:.0f} control steps/s with impedance vs "
-        f"{c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.75); "
-        f"per physics step: physics {c['raw_us_per_physics_step']:.1f} us, law "
-        f"{c['law_us_per_physics_step']:.1f} us, state read + torques "
-        f"{c['io_us_per_physics_step']:.1f} us"
+        f"  the two motions part by at most {res['control']['held']['max_tcp_gap_m'] * 1e3:.2f}"
+        " mm (TCP)"
     )
     print(
         f"reset into another scene: pooled {r['pooled_reset_ms_median']:.3f} ms vs rebuild "
