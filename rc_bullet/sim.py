@@ -102,7 +102,7 @@ class World:
         self._torques: dict[str, tuple[list[int], list[float]]] = {}
         self._motors: dict[str, dict[int, tuple[float, float, float, float]]] = {}
         self._components: dict[str, Stateful] = {}
-        self._base_inertial: dict[str, Pose] = {}
+        self._base_inertial: dict[str, tuple[Pose, Pose]] = {}
         self.sim_steps = 0
         try:
             self._build()
@@ -207,8 +207,8 @@ class World:
             self._joints[name][info[1].decode()] = j
             self._links[name][info[12].decode()] = j
         self._motors[name] = {}
-        dyn = c.getDynamicsInfo(bid, -1)
-        self._base_inertial[name] = Pose(np.array(dyn[3]), np.array(dyn[4]))
+        inertial = Pose(*(np.array(v) for v in c.getDynamicsInfo(bid, -1)[3:5]))
+        self._base_inertial[name] = (inertial, inertial.inverse())  # the inverse: hot path
         return name
 
     def close(self) -> None:
@@ -290,7 +290,7 @@ class World:
         """World pose of the base frame of ``body`` (its URDF root link frame)."""
         pos, quat = self._client.getBasePositionAndOrientation(self.body(body))
         # PyBullet reports the base's inertial (COM) frame; shift back to the URDF link frame
-        return Pose(np.array(pos), np.array(quat)) @ self._base_inertial[body].inverse()
+        return Pose(np.array(pos), np.array(quat)) @ self._base_inertial[body][1]
 
     def base_velocity(self, body: str) -> tuple[np.ndarray, np.ndarray]:
         """Linear (m/s) and angular (rad/s) velocity of the base of ``body``, world frame."""
@@ -397,7 +397,7 @@ class World:
     def reset_base_pose(self, body: str, pose: Pose) -> None:
         """Teleport the base of ``body`` to ``pose`` at rest (scene setup only)."""
         bid = self.body(body)
-        com = pose @ self._base_inertial[body]
+        com = pose @ self._base_inertial[body][0]
         self._client.resetBasePositionAndOrientation(bid, com.position.tolist(), com.quat.tolist())
         self._client.resetBaseVelocity(bid, [0, 0, 0], [0, 0, 0])
 
