@@ -47,6 +47,19 @@ def test_each_skill_reaches_its_subgoal_unperturbed(name):
         assert task.goal_reached() and task.failure is None
 
 
+def test_shelf_goal_needs_the_hand_retracted_by_params_goal_retracted():
+    with make_task("shelf", TASK_CLASSES["shelf"].unperturbed(UNPERTURBED)) as task:
+        task.reset(episode_rng(1, 0))
+        assert run_plan(task).success
+        away = float(
+            np.linalg.norm(task.controller.tcp_pose().position - task.target_pose().position)
+        )
+        assert away >= task.params.goal_retracted == 0.15  # the default
+        for needed, reached in ((away - 0.01, True), (away + 0.01, False)):
+            task.params = dataclasses.replace(task.params, goal_retracted=needed)
+            assert task.goal_reached() is reached
+
+
 @pytest.mark.parametrize("name", task_names())
 def test_plan_suffixes_run_from_any_state(name):
     with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
@@ -155,6 +168,9 @@ def test_task_defaults_and_config_override():
     for bad in (0.0, -5.0, float("nan")):
         with pytest.raises(ConfigError, match="push_stiffness"):
             make_task("shelf", TaskConfig(params={"push_stiffness": bad}))
+    for bad in (0.0, float("nan")):
+        with pytest.raises(ConfigError, match="goal_retracted"):
+            make_task("shelf", TaskConfig(params={"goal_retracted": bad}))
     with pytest.raises(ConfigError, match=r"push_goal: .jump. is not one of"):
         make_task("shelf", TaskConfig(params={"push_stiffness": 300.0, "push_goal": "jump"}))
     with pytest.raises(ConfigError, match="base_hieght"):

@@ -79,10 +79,13 @@ class ShelfParams:
     ``push_goal`` (with a ``push_stiffness``): ``"path"`` moves the push's goal in at the
     approach speed; ``"step"`` sets it PLACE_IN ahead at once, as the authors' absolute OSC
     goal, so the push presses with the stiffness times the distance left: hard on an
-    obstacle met early (the floor's front edge), softly on one met near the end (a jam)."""
+    obstacle met early (the floor's front edge), softly on one met near the end (a jam).
+    ``goal_retracted`` (m): how far the TCP must be from the target's centre for the goal
+    (the hand has withdrawn); the authors' test uses 0.2 on the same distance."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
+    goal_retracted: float = GOAL_RETRACTED
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -90,6 +93,10 @@ class ShelfParams:
             raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
         if self.push_goal not in PUSH_GOALS:
             raise ValueError(f"push_goal must be one of {PUSH_GOALS}, got {self.push_goal!r}")
+        if not (math.isfinite(self.goal_retracted) and self.goal_retracted > 0):
+            raise ValueError(
+                f"goal_retracted must be a finite distance > 0 m, got {self.goal_retracted}"
+            )
 
 
 class ShelfPick:
@@ -240,7 +247,7 @@ class ShelfTask(Task):
         if pose.rotation[2, 2] < np.cos(GOAL_TILT):
             return False
         tcp = self.controller.tcp_pose().position
-        if np.linalg.norm(tcp - pose.position) < GOAL_RETRACTED:
+        if np.linalg.norm(tcp - pose.position) < self.params.goal_retracted:
             return False
         return not any(
             o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)
