@@ -320,15 +320,17 @@ class World:
             kwargs["linkIndexA"] = self.link(body, link)
         return float(sum(p[9] for p in self._client.getContactPoints(**kwargs)))
 
+    def clearance(self, body: str, other: str, within: float) -> float:
+        """Smallest distance (m) between ``body`` and ``other``; ``within`` if it is more."""
+        pts = self._client.getClosestPoints(self.body(body), self.body(other), within)
+        return min((float(p[8]) for p in pts), default=within)
+
     def contacts(self, body: str) -> list[tuple[str, str, str, float]]:
         """(link of ``body``, other body, its link, normal force N) of every contact point."""
-        out = []
         names = {v: k for k, v in self._bodies.items()}
-        for p in self._client.getContactPoints(bodyA=self.body(body)):
-            other = names[p[2]]
-            own_link = self._link_name(body, p[3])
-            out.append((own_link, other, self._link_name(other, p[4]), float(p[9])))
-        return out
+        pts = self._client.getContactPoints(bodyA=self.body(body))
+        link = self._link_name
+        return [(link(body, p[3]), names[p[2]], link(names[p[2]], p[4]), float(p[9])) for p in pts]
 
     def _link_name(self, body: str, idx: int) -> str:
         return next(k for k, v in self._links[body].items() if v == idx)
@@ -431,12 +433,8 @@ class World:
         bid, cid = self.body(body), self._client._client
         joints = list(joints)
         others = [(self._bodies[b], j, t) for b, (j, t) in self._torques.items() if b != body]
-        get, command, step = (
-            pybullet.getJointStates,
-            pybullet.setJointMotorControlArray,
-            pybullet.stepSimulation,
-        )
-        mode = pybullet.TORQUE_CONTROL
+        get, command = pybullet.getJointStates, pybullet.setJointMotorControlArray
+        step, mode = pybullet.stepSimulation, pybullet.TORQUE_CONTROL
         tau: list[float] = []
         for _ in range(n):
             states = get(bid, joints, physicsClientId=cid)

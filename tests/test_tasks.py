@@ -47,7 +47,7 @@ def test_each_skill_reaches_its_subgoal_unperturbed(name):
         assert task.goal_reached() and task.failure is None
 
 
-def test_shelf_goal_needs_the_hand_retracted_by_params_goal_retracted():
+def test_shelf_goal_needs_the_hand_withdrawn_by_params_goal_retracted_and_clearance():
     with make_task("shelf", TASK_CLASSES["shelf"].unperturbed(UNPERTURBED)) as task:
         task.reset(episode_rng(1, 0))
         assert run_plan(task).success
@@ -57,6 +57,13 @@ def test_shelf_goal_needs_the_hand_retracted_by_params_goal_retracted():
         assert away >= task.params.goal_retracted == 0.15  # the default
         for needed, reached in ((away - 0.01, True), (away + 0.01, False)):
             task.params = dataclasses.replace(task.params, goal_retracted=needed)
+            assert task.goal_reached() is reached
+        # params.goal_clearance: every part of the robot that far from the target
+        task.params = dataclasses.replace(task.params, goal_retracted=0.15)
+        gap = task.world.clearance(task.world.robot, task.detector.target, 0.5)
+        assert 0.03 < gap < 0.5
+        for needed, reached in ((gap - 0.01, True), (gap + 0.01, False)):
+            task.params = dataclasses.replace(task.params, goal_clearance=needed)
             assert task.goal_reached() is reached
 
 
@@ -171,6 +178,8 @@ def test_task_defaults_and_config_override():
     for bad in (0.0, float("nan")):
         with pytest.raises(ConfigError, match="goal_retracted"):
             make_task("shelf", TaskConfig(params={"goal_retracted": bad}))
+        with pytest.raises(ConfigError, match="goal_clearance"):
+            make_task("shelf", TaskConfig(params={"goal_clearance": bad}))
     with pytest.raises(ConfigError, match=r"push_goal: .jump. is not one of"):
         make_task("shelf", TaskConfig(params={"push_stiffness": 300.0, "push_goal": "jump"}))
     with pytest.raises(ConfigError, match="base_hieght"):

@@ -81,11 +81,14 @@ class ShelfParams:
     goal, so the push presses with the stiffness times the distance left: hard on an
     obstacle met early (the floor's front edge), softly on one met near the end (a jam).
     ``goal_retracted`` (m): how far the TCP must be from the target's centre for the goal
-    (the hand has withdrawn); the authors' test uses 0.2 on the same distance."""
+    (the hand has withdrawn); the authors' test uses 0.2 on the same distance.
+    ``goal_clearance`` (m, or None: not tested): the goal also needs every part of the robot
+    at least this far from the target, so a hand that stays at the box does not count."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
     goal_retracted: float = GOAL_RETRACTED
+    goal_clearance: float | None = None
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -93,6 +96,9 @@ class ShelfParams:
             raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
         if self.push_goal not in PUSH_GOALS:
             raise ValueError(f"push_goal must be one of {PUSH_GOALS}, got {self.push_goal!r}")
+        c = self.goal_clearance
+        if c is not None and not (math.isfinite(c) and c > 0):
+            raise ValueError(f"goal_clearance must be a finite distance > 0 m or null, got {c}")
         if not (math.isfinite(self.goal_retracted) and self.goal_retracted > 0):
             raise ValueError(
                 f"goal_retracted must be a finite distance > 0 m, got {self.goal_retracted}"
@@ -249,9 +255,10 @@ class ShelfTask(Task):
         tcp = self.controller.tcp_pose().position
         if np.linalg.norm(tcp - pose.position) < self.params.goal_retracted:
             return False
-        return not any(
-            o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)
-        )
+        if any(o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)):
+            return False
+        c = self.params.goal_clearance
+        return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
 
     def _observe(self) -> list[np.ndarray | float]:
         return [
