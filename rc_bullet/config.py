@@ -241,8 +241,9 @@ class ImpedanceConfig:
     arm's model (TCP pose, Jacobian, gravity) serves: in between, the error moves with the
     held Jacobian, ``e = e_k - J_k (q - q_k)``, and the velocity is ``J_k dq``, both from the
     state measured at every physics step, so stiffness and damping act at the physics rate.
-    1 (the default) evaluates the model at every physics step; the control rate's
-    ``substeps`` evaluates it once per control step, which roughly halves the loop's cost.
+    1 (the default, the tasks' law) evaluates the model at every physics step; the control
+    rate's ``substeps`` (12) evaluates it once per control step, at the start of each (larger
+    values act as ``substeps``): the loop runs about 1.3x faster (``tools/bench.py``).
     Within ``limit_margin`` (rad) of a joint limit a spring-damper of natural frequency
     ``limit_frequency`` (rad/s, scaled by the joint's own inertia) pushes the joint back, so a
     goal near the workspace edge cannot drive it into the stop.
