@@ -166,11 +166,7 @@ class ArmController:
             # e(q) ~ e_k - J_k (q - q_k): keep e_k + J_k q_k, J^T K and J^T D J
             e_hold = np.concatenate([e_pos, e_rot]) + jac @ q
             self._model_hold = (e_hold, jac, jac.T * self._k, jac.T @ self._damping @ jac, g)
-        n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
-        if n_pos > self._max_position_error:
-            e_pos *= self._max_position_error / n_pos
-        if n_rot > gains.max_rotation_error:
-            e_rot *= gains.max_rotation_error / n_rot
+        self._clip(e_pos, e_rot)
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
         return self._finish(jac.T @ wrench + g, q, dq)
 
@@ -178,13 +174,16 @@ class ArmController:
         """The law between two evaluations of the model (``ImpedanceConfig.model_every``)."""
         e_hold, jac, jac_t_k, damping_joint, g = self._model_hold
         e = e_hold - jac @ q
-        e_pos, e_rot = e[:3], e[3:]  # views: the clips below scale e in place
+        self._clip(e[:3], e[3:])  # views: scaled in place
+        return self._finish(jac_t_k @ e - damping_joint @ dq + g, q, dq)
+
+    def _clip(self, e_pos: np.ndarray, e_rot: np.ndarray) -> None:
+        """Scale the position (m) and rotation (rad) errors in place to their bounds."""
         n_pos, n_rot = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
         if n_pos > self._max_position_error:
             e_pos *= self._max_position_error / n_pos
         if n_rot > self.gains.max_rotation_error:
             e_rot *= self.gains.max_rotation_error / n_rot
-        return self._finish(jac_t_k @ e - damping_joint @ dq + g, q, dq)
 
     def _finish(self, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``tau`` plus the joint-limit springs where needed, clipped to the torque limit."""

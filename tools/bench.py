@@ -39,11 +39,14 @@ def bench_control(n_control: int, held_model: bool = False) -> dict:
         goal = Pose(ctl.goal.position + np.array([0.0, 0.15, -0.10]), ctl.goal.quat)
         ctl.set_goal(goal)
         t = time.perf_counter()
+        ctl.step(n_control)
+        wrapped = n_control / (time.perf_counter() - t)
+        world.restore(home)  # the same motion untimed, for the TCP path
+        ctl.set_goal(goal)
         path = []
         for _ in range(n_control):
             ctl.step(1)
-            path.append(world.joint_state(world.robot, ctl._arm).position)
-        wrapped = n_control / (time.perf_counter() - t)
+            path.append(ctl.tcp_pose().position)
         # the same motion again, timing the law inside the loop (the model evaluation, the
         # damping refresh once per control step, the NumPy arithmetic)
         world.restore(home)
@@ -92,13 +95,12 @@ def bench_control(n_control: int, held_model: bool = False) -> dict:
 def bench_control_modes(n_control: int) -> dict:
     """Both evaluations of the model, interleaved twice (the faster of each pair kept) so a
     noisy machine's drift falls on both; plus the TCP distance between the two motions."""
-    runs = {m: [bench_control(n_control, m == "held") for _ in range(2)] for m in ("every", "held")}
+    runs: dict[str, list[dict]] = {"every": [], "held": []}
+    for _ in range(2):
+        for mode in runs:
+            runs[mode].append(bench_control(n_control, mode == "held"))
     out = {m: max(r, key=lambda x: x["ratio"]) for m, r in runs.items()}
-    arm = ArmModel()
-    gap = max(
-        float(np.linalg.norm(arm.tcp_pose(a).position - arm.tcp_pose(b).position))
-        for a, b in zip(out["every"]["path"], out["held"]["path"], strict=True)
-    )
+    gap = float(np.linalg.norm(out["every"]["path"] - out["held"]["path"], axis=1).max())
     for r in out.values():
         del r["path"]
     out["held"]["max_tcp_gap_m"] = gap
