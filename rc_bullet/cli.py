@@ -370,6 +370,15 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_archive(args: argparse.Namespace) -> int:
+    from rc_bullet.report import archive
+
+    files = archive(args.runs_dir, args.dest, models=args.models)
+    size = sum(f.stat().st_size for f in files)
+    print(f"archived {len(files)} files ({size / 1e6:.1f} MB) -> {args.dest}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rc-bullet", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -502,6 +511,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("runs_dir", type=Path)
     rp.add_argument("--out", type=Path, default=None, help="default: RUNS_DIR/report")
     rp.set_defaults(func=cmd_report)
+
+    ar = sub.add_parser(
+        "archive", help="copy a sweep's plain result files (what report reads) to commit them"
+    )
+    ar.add_argument("runs_dir", type=Path)
+    ar.add_argument("dest", type=Path)
+    ar.add_argument("--models", action="store_true", help="also the models (what evaluate needs)")
+    ar.set_defaults(func=cmd_archive)
     return p
 
 

@@ -1,7 +1,8 @@
 """Table I, the learning curves and the nominal-option counts of a sweep directory.
 
 Reads ``RUNS_DIR/<task>/<method>/seed<S>/`` (eval.json, curve.json, progress.jsonl,
-result.json; see rc_bullet.sweep) and writes:
+result.json; see rc_bullet.sweep) and writes the files below. :func:`archive` copies those
+plain files (no models) of a sweep elsewhere, to be committed and reported from.
 
 - ``table1.md`` / ``table1.csv``: overall success per task of Nom, Nom+RC, Nom+Lazy RC,
   Nom+PP, Nom+RLR; mean over seeds with a 95 % Student-t interval (Nom: the Wilson interval
@@ -259,15 +260,21 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
     return out.getvalue()
 
 
-def _skill_names(run: Path, task: str) -> list[str]:
-    """The option names of a run, from its failure dataset's manifest (the sweep's layout
-    RUNS_DIR/failures/<task>/, or the path its config names); [] when neither is readable."""
+def _manifest(run: Path, task: str) -> tuple[Path, dict[str, Any]] | None:
+    """A run's failure dataset manifest and its path (the sweep's layout
+    RUNS_DIR/failures/<task>/, or the path its config names); None when neither is readable."""
     cfg = _read_yaml(run / "config.yaml") or {}
     for ds in (run.parents[2] / "failures" / task, Path(str(cfg.get("failures", "")))):
         manifest = _read_json(ds / "manifest.json")
         if manifest and manifest.get("skill_names"):
-            return list(manifest["skill_names"])
-    return []
+            return ds / "manifest.json", manifest
+    return None
+
+
+def _skill_names(run: Path, task: str) -> list[str]:
+    """The option names of a run, from its failure dataset's manifest; [] if unreadable."""
+    found = _manifest(run, task)
+    return list(found[1]["skill_names"]) if found else []
 
 
 def _read_yaml(path: Path) -> Any:
@@ -394,4 +401,57 @@ def write_report(root: str | Path, out: str | Path) -> list[Path]:
     return files
 
 
-__all__ = ["collect", "lazy_savings", "recovery_by_type", "steps_to_reach", "table", "write_report"]
+# What a report reads of a run (plus RUNS_DIR/failures/<task>/manifest.json for option names);
+# the models are left out unless asked for, being what makes a sweep large.
+RESULT_FILES = (
+    "config.yaml",
+    "task.json",
+    "task_config.json",
+    "result.json",
+    "curve.json",
+    "progress.jsonl",
+)
+MODEL_FILES = ("model.zip", "vecnormalize.pkl")
+
+
+def archive(root: str | Path, dest: str | Path, models: bool = False) -> list[Path]:
+    """Copy the plain result files of every complete run under ``root`` (the sweep layout) to
+    ``dest`` in the same layout, so a sweep's results can be committed and reported from
+    there (``rc-bullet report DEST`` gives the same tables and plots). Copied: the files of
+    ``RESULT_FILES``, every ``eval*.json`` and each task's failure manifest; with ``models``
+    also ``model.zip``, ``vecnormalize.pkl`` and PP's ``preconditions/`` (what ``rc-bullet
+    evaluate`` needs). Files are written atomically and replace older copies. Returns the
+    files written."""
+    root, dest = Path(root), Path(dest)
+    if root.resolve() == dest.resolve():
+        raise ValueError(f"{dest}: the archive must be another directory than {root}")
+    found = collect(root)
+    if not found:
+        raise FileNotFoundError(f"{root}: no complete runs (RUNS_DIR/<task>/<method>/seed<S>)")
+    copies: dict[Path, Path] = {}  # target -> source
+    for task, methods in found.items():
+        for runs in methods.values():
+            for r in runs:
+                run: Path = r["dir"]
+                names = list(RESULT_FILES) + (list(MODEL_FILES) if models else [])
+                files = [run / n for n in names] + sorted(run.glob("eval*.json"))
+                if models:
+                    files += sorted((run / "preconditions").glob("*"))
+                copies.update({dest / f.relative_to(root): f for f in files if f.is_file()})
+                manifest = _manifest(run, task)
+                if manifest:
+                    copies.setdefault(dest / "failures" / task / "manifest.json", manifest[0])
+    for target, src in copies.items():
+        atomic_write(target, src.read_bytes())
+    return list(copies)
+
+
+__all__ = [
+    "archive",
+    "collect",
+    "lazy_savings",
+    "recovery_by_type",
+    "steps_to_reach",
+    "table",
+    "write_report",
+]

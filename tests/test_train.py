@@ -11,6 +11,7 @@ from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
 from rc_bullet.evaluate import evaluate, load_policy
 from rc_bullet.report import (
+    archive,
     collect,
     lazy_savings,
     recovery_by_type,
@@ -167,6 +168,18 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert "Averaged over the whole budget (the area under the mean curve), RC scores" in table
     with pytest.raises(FileNotFoundError, match="no complete runs"):
         write_report(tmp_path / "empty", tmp_path / "r2")
+    # the archive (plain files, no models) reports the same tables; --models adds the models
+    assert main(["archive", str(root), str(tmp_path / "archive")]) == 0
+    arch = tmp_path / "archive"
+    assert not list(arch.rglob("model.zip"))
+    assert (arch / "failures" / "shelf" / "manifest.json").exists()
+    write_report(arch, tmp_path / "r3")
+    assert (tmp_path / "r3" / "table1.md").read_text() == table
+    archive(root, arch, models=True)
+    assert evaluate("shelf", [arch / "shelf" / "rc" / "seed0"], 4, seed=5, save=False)[
+        "overall_success"] == res["runs"][0]["overall_success"]  # fmt: skip
+    with pytest.raises(ValueError, match="another directory"):
+        archive(root, root)
 
 
 def test_sweep_jobs_are_seed_major_and_skip_when_done(datasets, tmp_path):
