@@ -47,3 +47,22 @@ def test_failures_that_touch_clutter_are_told_apart_only_when_asked():
     assert kind_of(hit, clutter) == "collision, clutter"
     assert kind_of(edge, clutter) == "collision-slip"
     assert kind_of(hit) == "collision"
+
+
+class _Rates:
+    """A StateValue that rates the last option best."""
+
+    def predict(self, obs):
+        return np.array([0.1, 0.2, 0.7])
+
+
+def test_pps_pick_follows_the_primitives_and_is_counted():
+    mod = _floor_module()
+    chosen = {}
+    policies = mod.scripted("shelf", _Rates(), chosen)
+    up, place = PRIMITIVE_NAMES.index("+x"), len(PRIMITIVE_NAMES) + 2
+    assert _actions(policies["+x, +x, then PP's pick"], 3) == ("rc", [up, up, place])
+    assert _actions(policies["PP's pick"], 1) == ("rc", [place])
+    assert chosen["+x, +x, then PP's pick"] == {"Place": 1}
+    assert "+x, then PP's pick" in policies and "+x, +x, then Place" in policies
+    assert mod.scripted("shelf").keys() < policies.keys()  # only asked for, it is added

@@ -7,7 +7,13 @@ on the shelf "up, then Place" and Place started from deeper inside the shelf; in
 quarter turn about the vertical before reaching in). Prints one JSON object (per policy the
 failures recovered, by failure type), or with ``--markdown`` a table.
 
+``--pp DATASET`` fits PP's precondition models on a failure dataset's nominal trajectories,
+as ``rc-bullet train --method pp`` does, and adds, after each sequence, the option they rate
+best (PP's finisher) with how often it chose each option: whether PP's end could recover
+after the primitives that RC's recovery takes.
+
     python tools/recovery_floor.py --task shelf --episodes 200 --seed 1 --markdown
+    python tools/recovery_floor.py --task shelf --episodes 80 --seed 1 --pp runs/v2/failures/shelf
     python tools/recovery_floor.py --task cluttered-shelf --config push.yaml --by-contact
 """
 
@@ -20,9 +26,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rc_bullet.config import TaskConfig, load_yaml
-from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, run_recovery
+from rc_bullet.config import LazyConfig, TaskConfig, load_yaml
+from rc_bullet.discovery import FailureDataset
+from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, StateValue, run_recovery
 from rc_bullet.evaluate import eval_rng, with_target_object
+from rc_bullet.lazy import Preconditions
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import FailureEvent
@@ -78,14 +86,47 @@ def _sequence(actions: list[int]) -> Callable[[], Callable[[np.ndarray], int]]:
     return make
 
 
-def scripted(task_name: str) -> dict[str, Policy]:
-    """name -> (MDP mode, factory of a fresh observation -> action function)."""
+def _then_best(
+    actions: list[int], pre: StateValue, chosen: Counter[str], names: tuple[str, ...]
+) -> Callable[[], Callable[[np.ndarray], int]]:
+    """The primitives, then the option ``pre`` rates best there (counted in ``chosen``)."""
+
+    def make() -> Callable[[np.ndarray], int]:
+        it = iter(actions)
+
+        def act(obs: np.ndarray) -> int:
+            a = next(it, None)
+            if a is not None:
+                return a
+            k = int(np.argmax(pre.predict(obs)))
+            chosen[names[k]] += 1
+            return len(PRIMITIVE_NAMES) + k
+
+        return act
+
+    return make
+
+
+def scripted(
+    task_name: str, pre: StateValue | None = None, chosen: dict[str, Counter[str]] | None = None
+) -> dict[str, Policy]:
+    """name -> (MDP mode, factory of a fresh observation -> action function). With ``pre``
+    (PP's preconditions) each sequence also ends in the option ``pre`` rates best; the options
+    so chosen are counted in ``chosen[name]``."""
     skills = TASK_CLASSES[task_name].skill_names
     option = {s: len(PRIMITIVE_NAMES) + i for i, s in enumerate(skills)}
     out: dict[str, Policy] = {f"option {s}": ("rc", _sequence([option[s]])) for s in skills}
+    best: list[tuple[str, list[int]]] = [("", [])]
     for prims, skill in SEQUENCES.get(task_name, []):
-        acts = [PRIMITIVE_NAMES.index(p) for p in prims] + [option[skill]]
-        out[f"{', '.join(prims)}, then {skill}"] = ("rc", _sequence(acts))
+        acts = [PRIMITIVE_NAMES.index(p) for p in prims]
+        out[f"{', '.join(prims)}, then {skill}"] = ("rc", _sequence([*acts, option[skill]]))
+        if all(name != ", ".join(prims) for name, _ in best):
+            best.append((", ".join(prims), acts))
+    if pre is not None and chosen is not None:
+        for prims_name, acts in best:
+            name = f"{prims_name}, then PP's pick" if prims_name else "PP's pick"
+            chosen[name] = Counter()
+            out[name] = ("rc", _then_best(acts, pre, chosen[name], skills))
     retreat = PRIMITIVE_NAMES.index("-z")  # back along the TCP's approach axis
     out["open, then -z (RLR actions)"] = ("rlr", _sequence([OPEN] + [retreat] * 100))
     return out
@@ -104,15 +145,25 @@ def floor(
     by_contact: bool = False,
     target_object: str | None = None,
     cfg: TaskConfig | None = None,
+    pp_dataset: str | None = None,
 ) -> dict:
     """Run every scripted recovery from every failure of the evaluation episodes.
 
     ``by_contact`` splits each failure type by whether the robot or its load touched a clutter
     object when the detector fired (``collision, clutter``). ``target_object`` swaps the shelf
     tasks' box for another object, as ``rc-bullet evaluate --object`` does. ``cfg`` is the
-    task config (``rc-bullet evaluate --config``), the default without it.
+    task config (``rc-bullet evaluate --config``), the default without it. ``pp_dataset``: a
+    failure dataset of the task whose trajectories PP's preconditions are fitted on (the
+    default :class:`LazyConfig`, seed 0), to add their pick after each sequence.
     """
-    policies = scripted(task_name)
+    pre, chosen = None, {}
+    if pp_dataset is not None:
+        ds = FailureDataset(pp_dataset)
+        if ds.task_name != task_name:
+            raise ValueError(f"{pp_dataset} is a {ds.task_name!r} dataset, not {task_name!r}")
+        n_skills = len(TASK_CLASSES[task_name].skill_names)
+        pre, _ = Preconditions.fit(ds.trajectories(), n_skills, LazyConfig())
+    policies = scripted(task_name, pre, chosen)
     recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
     nominal = 0
@@ -148,6 +199,7 @@ def floor(
         "recovered": {
             n: {"total": sum(c.values()), **dict(sorted(c.items()))} for n, c in recovered.items()
         },
+        **({"pp_chose": {n: dict(sorted(c.items())) for n, c in chosen.items()}} if chosen else {}),
     }
 
 
@@ -161,6 +213,9 @@ def markdown(res: dict) -> str:
     ]
     for name, c in res["recovered"].items():
         cells = " | ".join(str(c.get(k, 0)) for k in kinds)
+        pick = res.get("pp_chose", {}).get(name)
+        if pick is not None:
+            name += " (" + ", ".join(f"{k} {v}" for k, v in pick.items()) + ")"
         lines.append(f"| {name} | {c['total']} | {cells} |")
     return "\n".join(lines)
 
@@ -174,9 +229,10 @@ def main() -> None:
     p.add_argument("--by-contact", action="store_true", help="split failures that touched clutter")
     p.add_argument("--object", default=None, help="shelf tasks: box, can or bottle")
     p.add_argument("--config", default=None, help="YAML file of TaskConfig keys")
+    p.add_argument("--pp", default=None, metavar="DATASET", help="add PP's pick (a dataset)")
     args = p.parse_args()
     cfg = load_yaml(TaskConfig, args.config) if args.config else None
-    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object, cfg)
+    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object, cfg, args.pp)
     print(markdown(res) if args.markdown else json.dumps(res))
 
 
