@@ -4,7 +4,8 @@ A dataset is a directory::
 
     manifest.json          format, task, seed, counts, the 80/20 split, SHA-256 of every file
     trajectories.npz       the nominal runs: observations every few control steps and at every
-                           skill start, with skill ids, run ids and run outcomes
+                           skill start, the same states' privileged states (PP's inputs,
+                           ``Task.privileged_state``), skill ids, run ids and run outcomes
     failures/0000/         one recorded failure: the world snapshot (scene.json, state.bullet,
                            python_state.json, snapshot.json), record.json (type, skill,
                            observation, ...) and state.npz (the physics state, for verify)
@@ -101,8 +102,8 @@ def _discover_into(
     progress: Callable[[int, int], None] | None,
 ) -> dict[str, Any]:
     task = make_task(task_name, cfg)
-    trace: dict[str, list] = {k: [] for k in ("obs", "skill", "run", "step")}
-    starts: dict[str, list] = {k: [] for k in ("obs", "skill", "run")}
+    trace: dict[str, list] = {k: [] for k in ("obs", "state", "skill", "run", "step")}
+    starts: dict[str, list] = {k: [] for k in ("obs", "state", "skill", "run")}
     skill_ids = {name: i for i, name in enumerate(task.skill_names)}
     state = {"run": 0, "skill": ""}
 
@@ -111,10 +112,12 @@ def _discover_into(
             state["skill"] = t.current_skill
             if t.current_skill:
                 starts["obs"].append(t.observation())
+                starts["state"].append(t.privileged_state())
                 starts["skill"].append(skill_ids[t.current_skill])
                 starts["run"].append(state["run"])
         if t.steps % RECORD_EVERY == 0:
             trace["obs"].append(t.observation())
+            trace["state"].append(t.privileged_state())
             trace["skill"].append(skill_ids.get(t.current_skill, -1))
             trace["run"].append(state["run"])
             trace["step"].append(t.steps)
@@ -163,10 +166,12 @@ def _discover_into(
             return np.zeros((0, width) if width else (0,), dtype=dtype)
         return np.asarray(values, dtype=dtype)
 
-    d = task.obs_size
+    d, ds = task.obs_size, sum(n for _, n, _ in task.state_fields)
     np.savez(
         root / "trajectories.npz",
         obs=arr(trace["obs"], float, d),
+        state=arr(trace["state"], float, ds),
+        start_state=arr(starts["state"], float, ds),
         obs_skill=arr(trace["skill"], np.int64),
         obs_run=arr(trace["run"], np.int64),
         obs_step=arr(trace["step"], np.int64),
@@ -197,6 +202,7 @@ def _discover_into(
         "counts": dict(sorted(Counter(r["type"] for r in records).items())),
         "skill_names": list(task.skill_names),
         "obs_fields": [list(x) for x in task.obs_fields],
+        "state_fields": [list(x) for x in task.state_fields],
         "task_config": to_dict(task.cfg),
         "records": [{"id": r["id"], "type": r["type"], "skill": r["skill"]} for r in records],
         "split": split,

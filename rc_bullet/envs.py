@@ -42,9 +42,10 @@ class OptionOracle(Protocol):
 
 
 class StateValue(Protocol):
-    """PP: the predicted success of each plan suffix from a state, shape (k,), in [0, 1]."""
+    """PP: the predicted success of each plan suffix from a privileged state
+    (``Task.privileged_state``), shape (k,), in [0, 1]."""
 
-    def predict(self, obs: np.ndarray) -> np.ndarray: ...
+    def predict(self, state: np.ndarray) -> np.ndarray: ...
 
 
 class RecoveryMDP:
@@ -136,7 +137,7 @@ class RecoveryMDP:
             return t
         t = self._simulate(a)
         if self.reward_model is not None and not t.terminated:
-            bonus = np.max(self.reward_model.predict(self.observation()))
+            bonus = np.max(self.reward_model.predict(self.task.privileged_state()))
             t = t._replace(reward=float(np.clip(bonus, 0, 1)))
         return t
 
@@ -190,7 +191,8 @@ def run_recovery(
     finish: Callable[[np.ndarray], int] | None = None,
 ) -> RecoveryResult:
     """Run a recovery policy ``act`` (observation -> action) on the live task until the
-    episode ends. On truncation ``finish`` (PP) may name a plan suffix to run to the end."""
+    episode ends. On truncation ``finish`` (PP: privileged state -> skill index) may name a
+    plan suffix to run to the end."""
     mdp.start()
     task, steps, actions = mdp.task, 0, []
     while True:
@@ -202,7 +204,7 @@ def run_recovery(
             break
     success, failure = t.success, t.failure
     if t.truncated and finish is not None:
-        result = run_plan(task, finish(mdp.observation().astype(np.float32)))
+        result = run_plan(task, finish(task.privileged_state()))
         steps += result.steps
         success, failure = result.success, result.failure
     return RecoveryResult(success, steps, tuple(actions), failure.type if failure else "")
@@ -234,7 +236,9 @@ class RecoveryEnv(gym.Env):
     ## Rewards
     Sparse: 1 when the task goal holds (after a primitive or at the end of an option), else
     0. ``reward_model`` (PP) adds its per-step bonus ``clip(max_k V_k(s'), 0, 1)`` after each
-    primitive; ``oracle`` (Lazy RC) may give an option's 1 without simulating it.
+    primitive, ``s'`` the privileged state (``Task.privileged_state``: the observation plus the
+    target's true pose, which the authors' value functions also read); ``oracle`` (Lazy RC)
+    may give an option's 1 without simulating it.
 
     ## Starting State
     A failure drawn uniformly from ``split`` of the dataset with the env's ``np_random``;

@@ -76,11 +76,12 @@ class Policy:
         return int(np.asarray(action).reshape(-1)[0])
 
     def finisher(self) -> Callable[[np.ndarray], int] | None:
-        """PP runs the plan suffix its preconditions rate best at the end of its primitives."""
+        """PP runs the plan suffix its preconditions rate best at the end of its primitives
+        (a function of the privileged state, ``Task.privileged_state``)."""
         pre = self.preconditions
         if pre is None:
             return None
-        return lambda obs: int(np.argmax(pre.predict(obs)))
+        return lambda state: int(np.argmax(pre.predict(state)))
 
 
 TASK_FILE = "task.json"  # {"task", "version"}: the task code a run was trained against

@@ -228,6 +228,9 @@ class OptionClassifiers:
         self.refit()
 
 
+PRECONDITION_INPUTS = "privileged_state"  # what PP's models read: Task.privileged_state
+
+
 class Preconditions:
     """PP's frozen per-skill success models (an :class:`rc_bullet.envs.StateValue`)."""
 
@@ -241,13 +244,20 @@ class Preconditions:
         """Fit V_k on the discovery trajectories; returns the models and, per skill, the
         sample counts and the accuracy on a held-out fifth of the runs.
 
-        V_k learns from the states of skill k, labelled with the run's success. Where those
+        V_k learns from the privileged states (``Task.privileged_state``: the observation plus
+        the target's true pose, as the authors' value functions read the true state) of skill
+        k, labelled with the run's success. Where those
         hold one outcome only (every run that reached skill k succeeded: pick-place's GoToGoal
         and Place), it also learns from the states of the skills before k as failures (the
         plan had not yet made k's precondition hold there), so that it separates the states
         from which the suffix can succeed; the report says so (``"earlier_as_failures"``).
         """
-        obs = np.concatenate([traj["obs"], traj["start_obs"]])
+        if "state" not in traj:
+            raise ValueError(
+                "the failure dataset's trajectories have no privileged states ('state'), which"
+                " PP's preconditions learn from: it predates them; discover it again"
+            )
+        obs = np.concatenate([traj["state"], traj["start_state"]])
         skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
         run = np.concatenate([traj["obs_run"], traj["start_run"]])
         run_label = traj["run_success"][run].astype(int)
@@ -291,9 +301,19 @@ class Preconditions:
         directory.mkdir(parents=True, exist_ok=True)
         for k, m in enumerate(self.models):
             (directory / f"skill{k}.txt").write_text(m.model_to_string())
+        inputs = {"inputs": PRECONDITION_INPUTS, "features": self.models[0].num_feature()}
+        (directory / "inputs.json").write_text(json.dumps(inputs))
 
     @classmethod
     def load(cls, directory: Path, n_skills: int) -> Preconditions:
+        meta = directory / "inputs.json"
+        inputs = json.loads(meta.read_text()).get("inputs") if meta.exists() else "observation"
+        if inputs != PRECONDITION_INPUTS:
+            raise ValueError(
+                f"{directory}: PP preconditions fitted on the {inputs}, not the"
+                f" {PRECONDITION_INPUTS} (runs from before the privileged state fitted them on the"
+                " policy's observation); train the run again"
+            )
         models = []
         for k in range(n_skills):
             f = directory / f"skill{k}.txt"

@@ -125,9 +125,9 @@ def record_recovery(
                 shot(2)
                 return a
 
-            def labelled_finish(obs: np.ndarray) -> int:
+            def labelled_finish(state: np.ndarray) -> int:
                 assert finish is not None
-                k = finish(obs)
+                k = finish(state)
                 label.update(text=f"budget spent: nominal from {task.skill_names[k]}")
                 return k
 

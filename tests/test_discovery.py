@@ -37,6 +37,12 @@ def test_discovery_is_deterministic_and_round_trips(dataset, tmp_path):
     assert len(ds.subset("train")) == 2 and len(ds.subset("test")) == 1
     traj = ds.trajectories()
     assert traj["obs"].shape[1] == sum(n for _, n, _ in ds.manifest["obs_fields"])
+    # the privileged states (PP's inputs) of the same states: the observation, then more
+    d = traj["obs"].shape[1]
+    assert traj["state"].shape == (len(traj["obs"]), d + 12) == (
+        len(traj["obs"]), sum(n for _, n, _ in ds.manifest["state_fields"]))  # fmt: skip
+    assert np.array_equal(traj["state"][:, :d], traj["obs"])
+    assert np.array_equal(traj["start_state"][:, :d], traj["start_obs"])
     assert len(traj["run_success"]) == manifest["runs"]
     assert set(traj["start_skill"].tolist()) <= {0, 1, 2}
     rec = json.loads((out / "failures" / "0000" / "record.json").read_text())

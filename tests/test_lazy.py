@@ -91,14 +91,17 @@ def test_classifier_save_load_round_trip(tmp_path):
     assert back.rng.random() == clf.rng.random()
 
 
-def _trajectories(obs, skill, run, run_success) -> dict[str, np.ndarray]:
-    """A discovery trajectory record of in-skill states only (no skill start states)."""
-    d = len(obs[0])
+def _trajectories(states, skill, run, run_success) -> dict[str, np.ndarray]:
+    """A discovery trajectory record of in-skill states only (no skill start states); the
+    observations carry nothing (PP fits on the privileged states)."""
+    d = len(states[0])
     return {
-        "obs": np.array(obs),
+        "obs": np.zeros((len(states), 2)),
+        "state": np.array(states),
         "obs_skill": np.array(skill),
         "obs_run": np.array(run),
-        "start_obs": np.zeros((0, d)),
+        "start_obs": np.zeros((0, 2)),
+        "start_state": np.zeros((0, d)),
         "start_skill": np.zeros(0, int),
         "start_run": np.zeros(0, int),
         "run_success": np.asarray(run_success),
@@ -128,6 +131,14 @@ def test_preconditions_fit_predict_save_load(tmp_path):
     assert np.array_equal(back.predict(good), pre.predict(good))
     with pytest.raises(FileNotFoundError, match="skill3"):
         Preconditions.load(tmp_path / "pre", 4)
+    # models fitted on the observation (runs from before the privileged state) are refused
+    (tmp_path / "pre" / "inputs.json").unlink()
+    with pytest.raises(ValueError, match="fitted on the observation.*train the run again"):
+        Preconditions.load(tmp_path / "pre", 3)
+    # so are trajectories without privileged states
+    del traj["state"]
+    with pytest.raises(ValueError, match="no privileged states.*discover it again"):
+        Preconditions.fit(traj, 3, LazyConfig())
 
 
 def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skills():

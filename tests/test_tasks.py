@@ -153,6 +153,24 @@ def test_noise_is_resampled_once_a_second():
         assert task.cfg.obs_noise_std == (0.01, 0.0, 0.02)
 
 
+@pytest.mark.parametrize("name", task_names())
+def test_privileged_state_is_the_observation_then_the_true_target_pose(name):
+    with make_task(name) as task:
+        task.reset(episode_rng(0, 0))
+        for _ in range(30):
+            task.control_step()
+        state, obs = task.privileged_state(), task.observation()
+        assert state.shape == (sum(n for _, n, _ in task.state_fields),)
+        np.testing.assert_array_equal(state[: task.obs_size], obs)
+        target, tcp = task.target_pose(), task.controller.tcp_pose()
+        true_pos, rot, in_tcp = np.split(state[task.obs_size :], [3, 9])
+        np.testing.assert_array_equal(true_pos, target.position)
+        np.testing.assert_array_equal(rot, target.rotation[:, :2].T.ravel())
+        np.testing.assert_allclose(tcp.position + tcp.rotation @ in_tcp, target.position)
+        if name in ("shelf", "cluttered-shelf"):  # the noise the observation carries is not here
+            assert not np.allclose(task.observed_target_position(), true_pos)
+
+
 def test_task_defaults_and_config_override():
     with make_task("pick-place") as pp, make_task("shelf") as sh:
         assert pp.cfg.detector.force_threshold == 50.0

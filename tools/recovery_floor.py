@@ -32,7 +32,7 @@ from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, StateValue, run_recovery
 from rc_bullet.evaluate import eval_rng, with_target_object
 from rc_bullet.lazy import Preconditions
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
-from rc_bullet.tasks import TASK_CLASSES, make_task
+from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 from rc_bullet.types import FailureEvent
 
 OPEN = len(PRIMITIVE_NAMES) + GRIPPER_NAMES.index("open")
@@ -89,7 +89,8 @@ def _sequence(actions: list[int]) -> Callable[[], Callable[[np.ndarray], int]]:
 def _then_best(
     actions: list[int], pre: StateValue, chosen: Counter[str], names: tuple[str, ...]
 ) -> Callable[[], Callable[[np.ndarray], int]]:
-    """The primitives, then the option ``pre`` rates best there (counted in ``chosen``)."""
+    """The primitives, then the option ``pre`` rates best there (counted in ``chosen``);
+    ``pre`` is called with the observation, so it reads the privileged state itself."""
 
     def make() -> Callable[[np.ndarray], int]:
         it = iter(actions)
@@ -105,6 +106,16 @@ def _then_best(
         return act
 
     return make
+
+
+class _OnTask:
+    """PP's preconditions on the task's privileged state, whatever observation is passed."""
+
+    def __init__(self, pre: StateValue, task: Task) -> None:
+        self.pre, self.task = pre, task
+
+    def predict(self, obs: np.ndarray) -> np.ndarray:
+        return self.pre.predict(self.task.privileged_state())
 
 
 def scripted(
@@ -163,14 +174,15 @@ def floor(
             raise ValueError(f"{pp_dataset} is a {ds.task_name!r} dataset, not {task_name!r}")
         n_skills = len(TASK_CLASSES[task_name].skill_names)
         pre, _ = Preconditions.fit(ds.trajectories(), n_skills, LazyConfig())
-    policies = scripted(task_name, pre, chosen)
-    recovered = {name: Counter() for name in policies}
     failures: Counter[str] = Counter()
     nominal = 0
     cfg = cfg or TaskConfig()
     if target_object is not None:
         cfg = with_target_object(task_name, cfg, target_object)
     with make_task(task_name, cfg) as task:
+        on_task = None if pre is None else _OnTask(pre, task)
+        policies = scripted(task_name, on_task, chosen)
+        recovered = {name: Counter() for name in policies}
         for i in range(episodes):
             rng = eval_rng(seed, i)
             task.reset(rng)

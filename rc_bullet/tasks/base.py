@@ -113,6 +113,24 @@ class Task:
         return sum(n for _, n, _ in self.obs_fields)
 
     @property
+    def state_fields(self) -> tuple[ObsField, ...]:
+        """(name, size, unit) of each field of :meth:`privileged_state`, in order."""
+        return (*self.obs_fields, *PRIVILEGED_FIELDS)
+
+    def privileged_state(self) -> np.ndarray:
+        """The observation, then the target's true pose, also in the TCP frame (float64).
+
+        PP's precondition models read this (as the authors' value functions read the true
+        state: their shelf keys include the hand-to-box offset and the box's orientation), so
+        they can tell an in-hand offset or a turned box that the noisy observation hides. No
+        policy sees it."""
+        tcp, target = self.controller.tcp_pose(), self.target_pose()
+        in_tcp = tcp.rotation.T @ (target.position - tcp.position)
+        return np.concatenate(
+            [self.observation(), target.position, target.rotation[:, :2].T.ravel(), in_tcp]
+        )
+
+    @property
     def _active(self) -> _Slot:
         if self._slot is None:
             raise RuntimeError("call reset() first")
@@ -378,4 +396,9 @@ ROBOT_FIELDS: tuple[ObsField, ...] = (
     ("tcp_position", 3, "m, world frame"),
     ("tcp_rotation", 6, "first two columns of the TCP rotation matrix, world frame"),
     ("gripper_opening", 1, "m per finger"),
+)
+PRIVILEGED_FIELDS: tuple[ObsField, ...] = (
+    ("target_position_true", 3, "m, world frame"),
+    ("target_rotation_true", 6, "first two columns of the target's rotation, world frame"),
+    ("target_in_tcp", 3, "m, the target's origin in the TCP frame"),
 )
