@@ -133,11 +133,11 @@ def test_preconditions_fit_predict_save_load(tmp_path):
         Preconditions.load(tmp_path / "pre", 4)
     # models fitted on the observation (runs from before the privileged state) are refused
     (tmp_path / "pre" / "inputs.json").unlink()
-    with pytest.raises(ValueError, match="fitted on the observation.*train the run again"):
+    with pytest.raises(ValueError, match=r"fitted on the observation.*train the run again"):
         Preconditions.load(tmp_path / "pre", 3)
     # so are trajectories without privileged states
     del traj["state"]
-    with pytest.raises(ValueError, match="no privileged states.*discover it again"):
+    with pytest.raises(ValueError, match=r"no privileged states.*discover it again"):
         Preconditions.fit(traj, 3, LazyConfig())
 
 
