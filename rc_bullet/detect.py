@@ -87,6 +87,13 @@ class FailureDetector:
         """The target's pose in the TCP frame."""
         return self.ctl.tcp_pose().inverse() @ self.world.base_pose(self.target)
 
+    def slip(self) -> float:
+        """How far the held target has turned in the hand since the grasp (rad); -1 when
+        nothing is held (the authors' "slip" observation)."""
+        if not self.held or self._grasp is None:
+            return -1.0
+        return rotation_angle(self.in_hand().rotation, self._grasp.rotation)
+
     def _lasting(self) -> set[str]:
         """Lasting failure conditions that hold now (a collision is an event, not one)."""
         out = set()

@@ -171,6 +171,21 @@ def test_privileged_state_is_the_observation_then_the_true_target_pose(name):
             assert not np.allclose(task.observed_target_position(), true_pos)
 
 
+def test_observe_contact_adds_slip_and_the_wrist_force():
+    cfg = TaskConfig(params={"observe_contact": True})
+    with make_task("cluttered-shelf", cfg) as task, make_task("cluttered-shelf") as plain:
+        assert task.obs_size == plain.obs_size + 4
+        names = [n for n, _, _ in task.state_fields]
+        assert names.index("wrist_force") < names.index("clutter0_position")
+        obs = task.reset(episode_rng(0, 0))
+        np.testing.assert_array_equal(np.delete(obs, range(18, 22)), plain.reset(episode_rng(0, 0)))
+        assert obs[18] == -1.0  # nothing held yet
+        run_skill(task, task.plan()[0])  # Pick: held, barely turned
+        obs = task.observation()
+        assert 0.0 <= obs[18] < 0.1
+        np.testing.assert_array_equal(obs[19:22], task.detector.wrist_force())
+
+
 def test_task_defaults_and_config_override():
     with make_task("pick-place") as pp, make_task("shelf") as sh:
         assert pp.cfg.detector.force_threshold == 50.0

@@ -70,6 +70,12 @@ PushGoal = Literal["path", "step"]
 PUSH_GOALS = get_args(PushGoal)
 
 
+CONTACT_FIELDS: tuple[ObsField, ...] = (
+    ("target_slip", 1, "rad, the target's turn in the hand since the grasp; -1 if not held"),
+    ("wrist_force", 3, "N, world frame, external force at the wrist"),
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class ShelfParams:
     """``TaskConfig.params`` of the shelf tasks. ``push_stiffness`` (N/m, or None for the
@@ -83,12 +89,17 @@ class ShelfParams:
     ``goal_retracted`` (m): how far the TCP must be from the target's centre for the goal
     (the hand has withdrawn); the authors' test uses 0.2 on the same distance.
     ``goal_clearance`` (m, or None: not tested): the goal also needs every part of the robot
-    at least this far from the target, so a hand that stays at the box does not count."""
+    at least this far from the target, so a hand that stays at the box does not count.
+    ``observe_contact`` adds to the observation what the authors' shelf observation has and
+    ours lacks: the target's turn in the hand since the grasp (rad, -1 when not held; their
+    "slip") and the external wrist force (3, N, world frame; their collision flag and contact
+    direction come from the wrist's F/T signal)."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
     goal_retracted: float = GOAL_RETRACTED
     goal_clearance: float | None = None
+    observe_contact: bool = False
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -208,6 +219,7 @@ class ShelfTask(Task):
             ("shelf_floor_center", 3, "m, world frame"),
             ("shelf_height", 1, "m"),
             ("actions", 1, "count"),
+            *(CONTACT_FIELDS if self.params.observe_contact else ()),
         )
 
     def plan(self) -> list[Skill]:
@@ -261,13 +273,16 @@ class ShelfTask(Task):
         return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
 
     def _observe(self) -> list[np.ndarray | float]:
-        return [
+        out: list[np.ndarray | float] = [
             *self.robot_observation(),
             self.observed_target_position(),
             self.shelf_center(),
             self.shelf.interior[2],
             self.actions,
         ]
+        if self.params.observe_contact:
+            out += [self.detector.slip(), self.detector.wrist_force()]
+        return out
 
 
 class ClutteredShelfTask(ShelfTask):
