@@ -111,13 +111,15 @@ def _discover_into(
         if t.current_skill != state["skill"]:
             state["skill"] = t.current_skill
             if t.current_skill:
-                starts["obs"].append(t.observation())
-                starts["state"].append(t.privileged_state())
+                obs = t.observation()
+                starts["obs"].append(obs)
+                starts["state"].append(t.privileged_state(obs))
                 starts["skill"].append(skill_ids[t.current_skill])
                 starts["run"].append(state["run"])
         if t.steps % RECORD_EVERY == 0:
-            trace["obs"].append(t.observation())
-            trace["state"].append(t.privileged_state())
+            obs = t.observation()
+            trace["obs"].append(obs)
+            trace["state"].append(t.privileged_state(obs))
             trace["skill"].append(skill_ids.get(t.current_skill, -1))
             trace["run"].append(state["run"])
             trace["step"].append(t.steps)

@@ -137,7 +137,8 @@ class RecoveryMDP:
             return t
         t = self._simulate(a)
         if self.reward_model is not None and not t.terminated:
-            bonus = np.max(self.reward_model.predict(self.task.privileged_state()))
+            state = self.task.privileged_state(self.observation())
+            bonus = np.max(self.reward_model.predict(state))
             t = t._replace(reward=float(np.clip(bonus, 0, 1)))
         return t
 
@@ -204,7 +205,7 @@ def run_recovery(
             break
     success, failure = t.success, t.failure
     if t.truncated and finish is not None:
-        result = run_plan(task, finish(task.privileged_state()))
+        result = run_plan(task, finish(task.privileged_state(mdp.observation())))
         steps += result.steps
         success, failure = result.success, result.failure
     return RecoveryResult(success, steps, tuple(actions), failure.type if failure else "")

@@ -117,8 +117,9 @@ class Task:
         """(name, size, unit) of each field of :meth:`privileged_state`, in order."""
         return (*self.obs_fields, *PRIVILEGED_FIELDS)
 
-    def privileged_state(self) -> np.ndarray:
-        """The observation, then the target's true pose, also in the TCP frame (float64).
+    def privileged_state(self, obs: np.ndarray | None = None) -> np.ndarray:
+        """The observation (``obs`` when the caller already has it), then the target's true
+        pose, also in the TCP frame (float64).
 
         PP's precondition models read this (as the authors' value functions read the true
         state: their shelf keys include the hand-to-box offset and the box's orientation), so
@@ -127,7 +128,12 @@ class Task:
         tcp, target = self.controller.tcp_pose(), self.target_pose()
         in_tcp = tcp.rotation.T @ (target.position - tcp.position)
         return np.concatenate(
-            [self.observation(), target.position, target.rotation[:, :2].T.ravel(), in_tcp]
+            [
+                self.observation() if obs is None else obs,
+                target.position,
+                target.rotation[:, :2].T.ravel(),
+                in_tcp,
+            ]
         )
 
     @property
