@@ -93,15 +93,21 @@ def test_position_stiffness_is_validated_and_restored_exactly():
         assert after[2] == before[2]
 
 
-def test_held_model_law_matches_the_full_law_where_the_model_was_evaluated(shelf_scene):
+@pytest.mark.parametrize(
+    "offset", [(0.02, -0.03, 0.01), (0.12, -0.15, 0.05)], ids=["near", "clipped"]
+)
+def test_held_model_law_matches_the_full_law_where_the_model_was_evaluated(shelf_scene, offset):
     """Between evaluations of the model the law moves the error with the held Jacobian: at the
-    state the model was evaluated at it is the full law, a step away it is close, not equal."""
+    state the model was evaluated at it is the full law, a step away it is close, not equal;
+    with a far goal both clip the error to the same bound."""
     with World(shelf_scene) as world:
         ctl = ArmController(world)
-        ctl.set_goal(Pose(ctl.goal.position + np.array([0.02, -0.03, 0.01]), ctl.goal.quat))
+        ctl.set_goal(Pose(ctl.goal.position + np.array(offset), ctl.goal.quat))
         ctl.step(3)  # moving, so dq matters
         js = world.joint_state(world.robot, ctl._arm)
         q, dq, nudged = js.position, js.velocity, js.position + 0.002
+        far = np.linalg.norm(ctl.goal.position - ctl.tcp_pose().position)
+        assert (far > ctl.gains.max_position_error) == (offset[0] > 0.1)  # the clip's branch
         exact_here = ctl.torque()
         ctl._physics_step = 0
         exact_nudged = ctl._law(nudged, dq)

@@ -30,7 +30,11 @@ from rc_bullet.snapshot import max_state_difference
 from rc_bullet.types import Pose
 
 
-def bench_control(n_control: int, held_model: bool = False) -> dict:
+def bench_control(n_control: int, held_model: bool = False, block: int = 5) -> dict:
+    """The impedance loop against bare PyBullet, interleaved in blocks of ``block`` control
+    steps that start from the same state (saved untimed, then restored), so that a shared
+    machine's drift falls on both sides alike: per block, bare physics holding the arm, the
+    law timed inside the loop, then the loop as the tasks run it, which carries on."""
     spec = sample_scene(np.random.default_rng(0), "shelf")
     with World(spec) as world:
         gains = ImpedanceConfig(model_every=world.cfg.substeps if held_model else 1)
@@ -38,19 +42,16 @@ def bench_control(n_control: int, held_model: bool = False) -> dict:
         home = world.save()
         goal = Pose(ctl.goal.position + np.array([0.0, 0.15, -0.10]), ctl.goal.quat)
         ctl.set_goal(goal)
-        t = time.perf_counter()
-        ctl.step(n_control)
-        wrapped = n_control / (time.perf_counter() - t)
-        world.restore(home)  # the same motion untimed, for the TCP path
-        ctl.set_goal(goal)
-        path = []
+        path = []  # the TCP path, untimed, for the distance between the two laws' motions
         for _ in range(n_control):
             ctl.step(1)
             path.append(ctl.tcp_pose().position)
-        # the same motion again, timing the law inside the loop (the model evaluation, the
-        # damping refresh once per control step, the NumPy arithmetic)
         world.restore(home)
         ctl.set_goal(goal)
+        client, sub = world.client, world.cfg.substeps
+        rid = world.body(world.robot)
+        arm = world.joint_indices(world.robot, ctl.model.desc.arm_joints)
+        torque_mode = 1  # pybullet.TORQUE_CONTROL; tools never import pybullet themselves
         law, spent = ctl._law, [0.0]
 
         def timed(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -59,31 +60,33 @@ def bench_control(n_control: int, held_model: bool = False) -> dict:
             spent[0] += time.perf_counter() - t0
             return tau
 
-        ctl._law = timed
-        t = time.perf_counter()
-        ctl.step(n_control)
-        loop_s = time.perf_counter() - t
-        ctl._law = law
-        world.restore(home)
-        # the baseline: bare PyBullet holding the arm in free space with fixed gravity torques
-        # (the least any torque-controlled loop does), no wrapper, no control law
-        client, sub = world.client, world.cfg.substeps
-        rid = world.body(world.robot)
-        arm = world.joint_indices(world.robot, ctl.model.desc.arm_joints)
-        hold = ctl.model.gravity(ctl.q()).tolist()
-        torque_mode = 1  # pybullet.TORQUE_CONTROL; tools never import pybullet themselves
-        t = time.perf_counter()
-        for _ in range(n_control * sub):
-            client.setJointMotorControlArray(rid, arm, torque_mode, forces=hold)
-            client.stepSimulation()
-        raw = n_control / (time.perf_counter() - t)
+        raw_s = loop_s = wrapped_s = 0.0
+        for _ in range(0, n_control, block):
+            start = world.save()
+            # bare PyBullet: fixed gravity torques, no wrapper, no law (the least any
+            # torque-controlled loop does)
+            hold = ctl.model.gravity(ctl.q()).tolist()
+            t = time.perf_counter()
+            for _ in range(block * sub):
+                client.setJointMotorControlArray(rid, arm, torque_mode, forces=hold)
+                client.stepSimulation()
+            raw_s += time.perf_counter() - t
+            world.restore(start)
+            ctl._law = timed  # where the loop's time goes: the law inside it
+            t = time.perf_counter()
+            ctl.step(block)
+            loop_s += time.perf_counter() - t
+            ctl._law = law
+            world.restore(start)
+            t = time.perf_counter()
+            ctl.step(block)
+            wrapped_s += time.perf_counter() - t
     steps = n_control * sub
-    law_us = spent[0] / steps * 1e6
-    raw_us = 1e6 / (raw * sub)
+    law_us, raw_us = spent[0] / steps * 1e6, raw_s / steps * 1e6
     return {
-        "control_steps_per_s": wrapped,
-        "raw_control_steps_per_s": raw,
-        "ratio": wrapped / raw,
+        "control_steps_per_s": n_control / wrapped_s,
+        "raw_control_steps_per_s": n_control / raw_s,
+        "ratio": raw_s / wrapped_s,
         "law_us_per_physics_step": law_us,
         "raw_us_per_physics_step": raw_us,
         # what is left: reading the joint state, sending the torques, the loop itself
@@ -93,13 +96,8 @@ def bench_control(n_control: int, held_model: bool = False) -> dict:
 
 
 def bench_control_modes(n_control: int) -> dict:
-    """Both evaluations of the model, interleaved twice (the faster of each pair kept) so a
-    noisy machine's drift falls on both; plus the TCP distance between the two motions."""
-    runs: dict[str, list[dict]] = {"every": [], "held": []}
-    for _ in range(2):
-        for mode in runs:
-            runs[mode].append(bench_control(n_control, mode == "held"))
-    out = {m: max(r, key=lambda x: x["ratio"]) for m, r in runs.items()}
+    """Both evaluations of the model, plus the TCP distance between their motions."""
+    out = {mode: bench_control(n_control, mode == "held") for mode in ("every", "held")}
     gap = float(np.linalg.norm(out["every"]["path"] - out["held"]["path"], axis=1).max())
     for r in out.values():
         del r["path"]
