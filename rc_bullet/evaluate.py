@@ -29,6 +29,7 @@ from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
 from rc_bullet.snapshot import DiskSnapshot, Snapshot
+from rc_bullet.software import versions
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.tasks import TASK_CLASSES, Task, check_task_version, make_task
 from rc_bullet.vocab import METHOD_MODES, OBJECT_SHAPES, Mode, ObjectShape
@@ -240,6 +241,7 @@ def evaluate(
         task.close()
     nominal_s = time.perf_counter() - start - sum(recovery_s)
     per_run: list[dict[str, Any]] = []
+    software = versions()
     for j, (p, r, types) in enumerate(zip(policies, recovered, by_type, strict=True)):
         entry = {
             "run": str(p.run),
@@ -256,6 +258,7 @@ def evaluate(
                 "recovery": round(recovery_s[j], 2),
                 "prefix_cache": cache is not None,
             },
+            "software": software,
         }
         per_run.append(entry)
         if save:

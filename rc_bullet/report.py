@@ -30,6 +30,7 @@ import yaml
 
 from rc_bullet.files import atomic_write
 from rc_bullet.registration import task_names
+from rc_bullet.software import differences
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.vocab import METHODS
 
@@ -199,6 +200,7 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
         "(n = seeds; with one seed, and for Nom, the Wilson interval over the evaluation "
         "episodes, which every run of a task shares).\n"
     )
+    out.write(_software_note(found))
     for task, methods in found.items():
         s = lazy_savings(methods)
         if s is None:
@@ -258,6 +260,37 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                 "at the end.\n"
             )
     return out.getvalue()
+
+
+def _software_note(found: dict[str, Any]) -> str:
+    """The packages the runs were trained with (``result.json``'s ``software``): one line
+    when they agree, else per task each package whose versions differ, with the runs."""
+    runs = [r for methods in found.values() for rs in methods.values() for r in rs]
+    records = [r["result"].get("software") for r in runs]
+    if not runs:
+        return ""
+    diff = differences(records)
+    if not diff:
+        if not records[0]:
+            return "\nSoftware: not recorded by these runs.\n"
+        listed = ", ".join(f"{k} {v}" for k, v in records[0].items())
+        return f"\nSoftware (every run): {listed}.\n"
+    out = [
+        "\n**The runs were trained with different software**, so a seed's result may differ "
+        "between them:\n"
+    ]
+    for task, methods in found.items():
+        task_runs = [r for rs in methods.values() for r in rs]
+        task_diff = differences([r["result"].get("software") for r in task_runs])
+        for name, seen in task_diff.items():
+            per = {v: [] for v in seen}
+            for r in task_runs:
+                sw = r["result"].get("software")
+                v = "unrecorded" if not sw else sw.get(name, "unrecorded")
+                per[v].append(f"{r['result']['method']}/{Path(r['dir']).name}")
+            parts = "; ".join(f"{v}: {', '.join(rs)}" for v, rs in per.items())
+            out.append(f"- {task}, {name}: {parts}\n")
+    return "".join(out)
 
 
 def _manifest(run: Path, task: str) -> tuple[Path, dict[str, Any]] | None:

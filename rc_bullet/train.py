@@ -38,6 +38,7 @@ from rc_bullet.evaluate import TASK_FILE, Policy, check_run_version, score_recor
 from rc_bullet.files import assembled_dir, atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
 from rc_bullet.progress import Progress
+from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES
 from rc_bullet.vocab import METHOD_MODES
 
@@ -357,6 +358,7 @@ class Trainer:
             "final_test_success": self.curve[-1]["test_success"],
             "wall_s": round(time.perf_counter() - self.start_wall, 1),
             "wall": self.wall(),
+            "software": versions(),
         }
         if self.oracle is not None:
             result["lazy"] = self.oracle.log()

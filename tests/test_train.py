@@ -1,9 +1,11 @@
 """Training, evaluation, report and sweep on tiny budgets (learn a few hundred steps)."""
 
 import json
+import platform
 import shutil
 from dataclasses import replace
 
+import numpy as np
 import pytest
 import yaml
 
@@ -18,6 +20,7 @@ from rc_bullet.report import (
     steps_to_reach,
     write_report,
 )
+from rc_bullet.software import differences, versions
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import plan_jobs, run_job
 from rc_bullet.train import is_complete, train
@@ -166,6 +169,12 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert "| option | outcomes seen | first in use at |" in table
     assert "| 0 Pick |" in table and "| 2 Place |" in table
     assert "Averaged over the whole budget (the area under the mean curve), RC scores" in table
+    # the software each run was trained with: one line while the runs agree
+    result0 = json.loads((runs[0] / "result.json").read_text())
+    assert result0["software"] == versions() and set(versions()) >= {"torch", "numpy"}
+    assert json.loads((runs[0] / "eval.json").read_text())["software"] == versions()
+    line = next(x for x in table.splitlines() if x.startswith("Software (every run): "))
+    assert f"python {platform.python_version()}" in line and f"torch {versions()['torch']}" in line
     with pytest.raises(FileNotFoundError, match="no complete runs"):
         write_report(tmp_path / "empty", tmp_path / "r2")
     # the archive (plain files, no models) reports the same tables; --models adds the models
@@ -180,6 +189,24 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
         "overall_success"] == res["runs"][0]["overall_success"]  # fmt: skip
     with pytest.raises(ValueError, match="another directory"):
         archive(root, root)
+    # a run trained with another numpy is named
+    other = json.loads((runs[1] / "result.json").read_text())
+    other["software"]["numpy"] = "0.0"
+    (runs[1] / "result.json").write_text(json.dumps(other))
+    write_report(root, tmp_path / "r4")
+    mixed = (tmp_path / "r4" / "table1.md").read_text()
+    assert "**The runs were trained with different software**" in mixed
+    numpy_line = next(x for x in mixed.splitlines() if x.startswith("- shelf, numpy:"))
+    assert "0.0: rc/seed1" in numpy_line and f"{np.__version__}: rc/seed0" in numpy_line
+
+
+def test_software_differences_name_unrecorded_runs():
+    a = {"python": "3.11.7", "numpy": "2.4.6"}
+    assert differences([a, dict(a)]) == {}
+    assert differences([a, {**a, "numpy": "2.0.0"}]) == {"numpy": ["2.0.0", "2.4.6"]}
+    assert differences([a, None]) == {
+        "numpy": ["2.4.6", "unrecorded"], "python": ["3.11.7", "unrecorded"]
+    }  # fmt: skip
 
 
 def test_sweep_jobs_are_seed_major_and_skip_when_done(datasets, tmp_path):
