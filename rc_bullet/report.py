@@ -283,7 +283,7 @@ def _software_note(found: dict[str, Any]) -> str:
         task_runs = [r for rs in methods.values() for r in rs]
         task_diff = differences([r["result"].get("software") for r in task_runs])
         for name, seen in task_diff.items():
-            per = {v: [] for v in seen}
+            per: dict[str, list[str]] = {v: [] for v in seen}
             for r in task_runs:
                 sw = r["result"].get("software")
                 v = "unrecorded" if not sw else sw.get(name, "unrecorded")
