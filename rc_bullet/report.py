@@ -264,11 +264,12 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
 
 def _software_note(found: dict[str, Any]) -> str:
     """The packages the runs were trained with (``result.json``'s ``software``): one line
-    when they agree, else per task each package whose versions differ, with the runs."""
+    when they agree, else per task the runs grouped by the versions of the packages that
+    differ."""
     runs = [r for methods in found.values() for rs in methods.values() for r in rs]
-    records = [r["result"].get("software") for r in runs]
     if not runs:
         return ""
+    records = [r["result"].get("software") for r in runs]
     diff = differences(records)
     if not diff:
         if not records[0]:
@@ -276,20 +277,23 @@ def _software_note(found: dict[str, Any]) -> str:
         listed = ", ".join(f"{k} {v}" for k, v in records[0].items())
         return f"\nSoftware (every run): {listed}.\n"
     out = [
-        "\n**The runs were trained with different software**, so a seed's result may differ "
-        "between them:\n"
+        "\n**The runs were trained with different software** (a seed's result can differ "
+        f"between them: {', '.join(diff)}):\n"
     ]
     for task, methods in found.items():
-        task_runs = [r for rs in methods.values() for r in rs]
-        task_diff = differences([r["result"].get("software") for r in task_runs])
-        for name, seen in task_diff.items():
-            per: dict[str, list[str]] = {v: [] for v in seen}
-            for r in task_runs:
+        groups: dict[str, list[str]] = {}
+        for method, rs in methods.items():
+            for r in rs:
                 sw = r["result"].get("software")
-                v = "unrecorded" if not sw else sw.get(name, "unrecorded")
-                per[v].append(f"{r['result']['method']}/{Path(r['dir']).name}")
-            parts = "; ".join(f"{v}: {', '.join(rs)}" for v, rs in per.items())
-            out.append(f"- {task}, {name}: {parts}\n")
+                key = (
+                    ", ".join(f"{k} {sw.get(k, 'unrecorded')}" for k in diff)
+                    if sw
+                    else "not recorded"
+                )
+                groups.setdefault(key, []).append(f"{method}/{Path(r['dir']).name}")
+        if len(groups) > 1:
+            for key, names in groups.items():
+                out.append(f"- {task}, {key}: {' '.join(names)}\n")
     return "".join(out)
 
 

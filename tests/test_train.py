@@ -196,8 +196,8 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     write_report(root, tmp_path / "r4")
     mixed = (tmp_path / "r4" / "table1.md").read_text()
     assert "**The runs were trained with different software**" in mixed
-    numpy_line = next(x for x in mixed.splitlines() if x.startswith("- shelf, numpy:"))
-    assert "0.0: rc/seed1" in numpy_line and f"{np.__version__}: rc/seed0" in numpy_line
+    assert "- shelf, numpy 0.0: rc/seed1\n" in mixed
+    assert f"- shelf, numpy {np.__version__}: rc/seed0 lazy-rc/seed0\n" in mixed
 
 
 def test_software_differences_name_unrecorded_runs():
