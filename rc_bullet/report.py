@@ -89,16 +89,25 @@ def _curve_grid(runs: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
     return grid, values
 
 
+# Levels are means over seeds of test-split scores (steps of 1 / failures in the split, e.g.
+# 0.05): two closer than this are the same level, whatever the interpolation's rounding
+# (RC's final read on the common grid can sit 2e-5 above the mean of its runs' last scores).
+LEVEL_TOLERANCE = 1e-3
+
+
 def steps_to_reach(grid: np.ndarray, mean: np.ndarray, level: float) -> float | None:
-    """First control-step count at which the (interpolated) mean curve reaches ``level``."""
-    above = np.nonzero(mean >= level - 1e-12)[0]
+    """First control-step count at which the (interpolated) mean curve reaches ``level``
+    (within :data:`LEVEL_TOLERANCE`)."""
+    above = np.nonzero(mean >= level - LEVEL_TOLERANCE)[0]
     if not len(above):
         return None
     i = int(above[0])
     if i == 0:
         return float(grid[0])
     x0, x1, y0, y1 = grid[i - 1], grid[i], mean[i - 1], mean[i]
-    return float(x0 + (level - y0) / (y1 - y0) * (x1 - x0)) if y1 != y0 else float(x1)
+    if y1 <= level or y1 == y0:  # reached within the tolerance at this point, not before it
+        return float(x1)
+    return float(x0 + (level - y0) / (y1 - y0) * (x1 - x0))
 
 
 def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, Any]]:

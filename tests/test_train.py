@@ -231,11 +231,12 @@ def test_intervals():
     assert mean_ci([0.7]) == (0.7, 0.7, 0.7)
     m, lo, hi = mean_ci([0.96, 0.98])  # two seeds: t = 12.7, the raw interval passes 1
     assert hi > 1.0 and mean_ci([0.96, 0.98], bounds=(0.0, 1.0)) == (m, lo, 1.0)
-    import numpy as np
-
     grid = np.array([0.0, 10.0, 20.0])
     assert steps_to_reach(grid, np.array([0.0, 0.5, 1.0]), 0.75) == pytest.approx(15.0)
     assert steps_to_reach(grid, np.array([0.0, 0.5, 0.6]), 0.75) is None
+    # a level met to interpolation's rounding is reached there; a point short of it is not
+    assert steps_to_reach(grid, np.array([0.0, 0.5, 0.74998]), 0.75) == 20.0
+    assert steps_to_reach(grid, np.array([0.0, 0.5, 0.748]), 0.75) is None
 
 
 def _curve_run(points):
