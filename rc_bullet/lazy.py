@@ -231,6 +231,22 @@ class OptionClassifiers:
 PRECONDITION_INPUTS = "privileged_state"  # what PP's models read: Task.privileged_state
 
 
+def precondition_samples(
+    traj: dict[str, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What PP's preconditions learn from, in a dataset's trajectories: every recorded and
+    skill-start privileged state, its skill index, its run and the run's success (0/1)."""
+    if "state" not in traj:
+        raise ValueError(
+            "the failure dataset's trajectories have no privileged states ('state'), which"
+            " PP's preconditions learn from: it predates them; discover it again"
+        )
+    states = np.concatenate([traj["state"], traj["start_state"]])
+    skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
+    run = np.concatenate([traj["obs_run"], traj["start_run"]])
+    return states, skill, run, traj["run_success"][run].astype(int)
+
+
 class Preconditions:
     """PP's frozen per-skill success models (an :class:`rc_bullet.envs.StateValue`)."""
 
@@ -252,15 +268,7 @@ class Preconditions:
         plan had not yet made k's precondition hold there), so that it separates the states
         from which the suffix can succeed; the report says so (``"earlier_as_failures"``).
         """
-        if "state" not in traj:
-            raise ValueError(
-                "the failure dataset's trajectories have no privileged states ('state'), which"
-                " PP's preconditions learn from: it predates them; discover it again"
-            )
-        obs = np.concatenate([traj["state"], traj["start_state"]])
-        skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
-        run = np.concatenate([traj["obs_run"], traj["start_run"]])
-        run_label = traj["run_success"][run].astype(int)
+        obs, skill, run, run_label = precondition_samples(traj)
         held = np.random.default_rng(seed).random(len(traj["run_success"])) < 0.2
         models, report = [], []
         for k in range(n_skills):

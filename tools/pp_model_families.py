@@ -26,7 +26,7 @@ from rc_bullet.config import LazyConfig, TaskConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryMDP, run_recovery
 from rc_bullet.evaluate import eval_rng
-from rc_bullet.lazy import Preconditions
+from rc_bullet.lazy import Preconditions, precondition_samples
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, make_task
 
@@ -87,11 +87,8 @@ def main() -> None:
         )
     traj = ds.trajectories()
     lgbm, _ = Preconditions.fit(traj, len(skills), LazyConfig())
-    # the labels Preconditions.fit uses (each skill's states, the run's success)
-    x = np.concatenate([traj["state"], traj["start_state"]])
-    skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
-    run = np.concatenate([traj["obs_run"], traj["start_run"]])
-    y = traj["run_success"][run].astype(float)
+    x, skill, _, label = precondition_samples(traj)  # what Preconditions.fit learns from
+    y = label.astype(float)
     models: dict[str, Model] = {"LightGBM (PP's)": lgbm.predict}
     for name, hidden in (("logistic", 0), ("MLP 64x64", 64)):
         per = [fit_torch(x[skill == k], y[skill == k], hidden) for k in range(len(skills))]
