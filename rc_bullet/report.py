@@ -210,6 +210,7 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
         "episodes, which every run of a task shares).\n"
     )
     out.write(_software_note(found))
+    out.write(_resume_note(found))
     for task, methods in found.items():
         s = lazy_savings(methods)
         if s is None:
@@ -304,6 +305,28 @@ def _software_note(found: dict[str, Any]) -> str:
             for key, names in groups.items():
                 out.append(f"- {task}, {key}: {' '.join(names)}\n")
     return "".join(out)
+
+
+def _resume_note(found: dict[str, Any]) -> str:
+    """The runs that were resumed from a checkpoint (``result.json``'s ``resumes``), and how
+    many of the others did not record it: a resume draws fresh episodes, so such a run is not
+    bit-identical to an uninterrupted one of the same seed."""
+    resumed, unrecorded = [], 0
+    for task, methods in found.items():
+        for method, rs in methods.items():
+            for r in rs:
+                n = r["result"].get("resumes")
+                if n is None:
+                    unrecorded += 1
+                elif n:
+                    resumed.append(f"{task} {method}/{Path(r['dir']).name} ({n}x)")
+    if not resumed and not unrecorded:
+        return "\nEvery run trained uninterrupted (none resumed from a checkpoint).\n"
+    out = "\nResumed from a checkpoint, so not bit-identical to an uninterrupted run: "
+    out += ", ".join(resumed) if resumed else "none recorded"
+    if unrecorded:
+        out += f" ({unrecorded} runs did not record whether they were resumed)"
+    return out + ".\n"
 
 
 def _manifest(run: Path, task: str) -> tuple[Path, dict[str, Any]] | None:

@@ -358,6 +358,8 @@ class Trainer:
             "final_test_success": self.curve[-1]["test_success"],
             "wall_s": round(time.perf_counter() - self.start_wall, 1),
             "wall": self.wall(),
+            # a resumed run draws fresh episodes, so it is not bit-identical to an uninterrupted one
+            "resumes": self.resumes,
             "software": versions(),
         }
         if self.oracle is not None:

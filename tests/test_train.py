@@ -94,6 +94,7 @@ def test_resume_continues_and_refuses_a_different_config(datasets, tmp_path):
     again = train(same, run, resume=True, progress=False)
     assert again["sim_steps"] >= 600 > first["sim_steps"]
     assert json.loads((run / "checkpoint" / "state.json").read_text())["resumes"] == 1
+    assert (first["resumes"], again["resumes"]) == (0, 1)
 
 
 def test_a_resume_drops_the_progress_rows_logged_after_its_checkpoint(datasets, tmp_path):
@@ -173,6 +174,7 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     result0 = json.loads((runs[0] / "result.json").read_text())
     assert result0["software"] == versions() and set(versions()) >= {"torch", "numpy"}
     assert json.loads((runs[0] / "eval.json").read_text())["software"] == versions()
+    assert "Every run trained uninterrupted (none resumed from a checkpoint)." in table
     line = next(x for x in table.splitlines() if x.startswith("Software (every run): "))
     assert f"python {platform.python_version()}" in line and f"torch {versions()['torch']}" in line
     with pytest.raises(FileNotFoundError, match="no complete runs"):
@@ -192,11 +194,13 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     # a run trained with another numpy is named
     other = json.loads((runs[1] / "result.json").read_text())
     other["software"]["numpy"] = "0.0"
+    other["resumes"] = 2
     (runs[1] / "result.json").write_text(json.dumps(other))
     write_report(root, tmp_path / "r4")
     mixed = (tmp_path / "r4" / "table1.md").read_text()
     assert "**The runs were trained with different software**" in mixed
     assert "- shelf, numpy 0.0: rc/seed1\n" in mixed
+    assert "not bit-identical to an uninterrupted run: shelf rc/seed1 (2x).\n" in mixed
     assert f"- shelf, numpy {np.__version__}: rc/seed0 lazy-rc/seed0\n" in mixed
 
 
