@@ -38,6 +38,7 @@ from rc_bullet.rollout import episode_rng
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
+from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
 
 DATASET_FORMAT = 1
@@ -209,6 +210,8 @@ def _discover_into(
         "records": [{"id": r["id"], "type": r["type"], "skill": r["skill"]} for r in records],
         "split": split,
         "sha256": {p.relative_to(root).as_posix(): sha256_file(p) for p in files},
+        # the same code and seed simulate other bits under other versions (informational)
+        "software": versions(),
     }
     _write_json(root / "manifest.json", manifest)
     fsync_files([*files, root / "manifest.json"])

@@ -18,6 +18,7 @@ the same cache at once, the first rename wins and the other loads it.
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, s
 from rc_bullet.rollout import outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
+from rc_bullet.software import differences, versions
 from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 
 PREFIX_FORMAT = 1
@@ -141,6 +143,15 @@ class NominalPrefixes:
                 f"{self.path}: built for other settings ({'; '.join(diff)}); refusing to reuse"
                 " it (delete it or give another cache directory)"
             )
+        built_with = meta.get("software")  # None: a cache from before versions were recorded
+        other = differences([built_with, versions()]) if built_with else {}
+        if other:
+            # not refused: the settings match, but the bits may not (rc_bullet.software)
+            warnings.warn(
+                f"{self.path}: built with other software ({', '.join(sorted(other))}); its"
+                " outcomes may differ from simulating the episodes with this install",
+                stacklevel=2,
+            )
         rows = meta["outcomes"]
         if len(rows) != episodes:
             raise PrefixError(f"{self.path}: {len(rows)} episodes recorded, {episodes} expected")
@@ -192,6 +203,7 @@ def nominal_prefixes(
                     "format_version": PREFIX_FORMAT,
                     **prefix_key(task_name, cfg, seed, episodes),
                     "outcomes": rows,
+                    "software": versions(),
                     "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
                 }
                 (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))

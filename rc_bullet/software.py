@@ -1,8 +1,10 @@
 """The software a result was produced with: Python and the packages that shape the numbers.
 
-PPO's training is reproducible for one seed only within one set of these versions (the
-same seed gave 47.5 and 44.5 % on the cluttered shelf across two installs of the same
-code), so every run and evaluation records them and the report names runs that differ.
+Results are bit-reproducible only within one set of these versions. Across two installs the
+same code and seed discovered the shelf's failure dataset with the same failures, types and
+run count but other bytes in every state file, and PPO's cluttered-shelf RC seed 0 gave 47.5
+and 44.5 %. So runs, evaluations, failure datasets and nominal-prefix caches record them, and
+the report names runs that differ.
 """
 
 from __future__ import annotations

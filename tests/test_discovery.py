@@ -7,6 +7,7 @@ import pytest
 
 from rc_bullet import cli
 from rc_bullet.discovery import DatasetError, FailureDataset, discover, verify
+from rc_bullet.software import versions
 from rc_bullet.tasks import make_task
 
 
@@ -27,6 +28,7 @@ def test_discovery_is_deterministic_and_round_trips(dataset, tmp_path):
     discover("shelf", 3, seed=3, out=again)
     assert _tree(out) == _tree(again)  # byte for byte, .bullet files included
     assert manifest["failures"] == 3 and manifest["runs"] >= 3
+    assert manifest["software"] == versions()  # the install whose bits these are
     assert sum(manifest["counts"].values()) == 3
     assert sorted(manifest["split"]["train"] + manifest["split"]["test"]) == [
         "0000",

@@ -9,6 +9,7 @@ import pytest
 from rc_bullet.config import PPOConfig, TaskConfig, TrainConfig
 from rc_bullet.evaluate import evaluate
 from rc_bullet.prefixes import NominalPrefixes, PrefixError, prefix_dir_name
+from rc_bullet.software import versions
 from rc_bullet.tasks import make_task
 from rc_bullet.train import train
 
@@ -71,6 +72,12 @@ def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
                 NominalPrefixes(cache, "shelf", resolved, 3, 4)
     del meta["task_config"]["sim"]["object_spinning_friction"]
     path.write_text(json.dumps(meta))
+    # a cache from another install is used, with a warning naming the packages that differ
+    assert meta["software"] == versions()
+    meta["software"]["pybullet"] = "0.0"
+    path.write_text(json.dumps(meta))
+    with pytest.warns(UserWarning, match=r"built with other software \(pybullet\)"):
+        assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
     bullet = next(cache.glob("failures/*/state.bullet"))
     bullet.write_bytes(bullet.read_bytes()[:-7])
     with pytest.raises(PrefixError, match="checksum"):
