@@ -242,6 +242,12 @@ class FailureDataset:
         ]
         self.split: dict[str, list[str]] = manifest["split"]
 
+    @property
+    def digest(self) -> str:
+        """A short name of the dataset's contents (every file's checksum): runs trained on it
+        record it, so a report can tell datasets apart after the files are gone."""
+        return json_digest(self.manifest["sha256"], 16)
+
     def __len__(self) -> int:
         return len(self.records)
 

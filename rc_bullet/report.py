@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import yaml
 
-from rc_bullet.files import atomic_write
+from rc_bullet.files import atomic_write, json_digest
 from rc_bullet.registration import task_names
 from rc_bullet.software import differences
 from rc_bullet.stats import mean_ci, wilson
@@ -211,6 +211,7 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
     )
     out.write(_software_note(found))
     out.write(_resume_note(found))
+    out.write(_dataset_note(found))
     for task, methods in found.items():
         s = lazy_savings(methods)
         if s is None:
@@ -327,6 +328,39 @@ def _resume_note(found: dict[str, Any]) -> str:
     if unrecorded:
         out += f" ({unrecorded} runs did not record whether they were resumed)"
     return out + ".\n"
+
+
+def _dataset_note(found: dict[str, Any]) -> str:
+    """Per task, where its runs were not all trained on the failure dataset whose manifest
+    the report reads (``result.json``'s ``dataset``, :attr:`FailureDataset.digest`): the
+    runs grouped by dataset. Empty when every run records that one, or none records one."""
+    out = []
+    for task, methods in found.items():
+        groups: dict[str | None, list[str]] = {}
+        first = None
+        for method, rs in methods.items():
+            for r in rs:
+                first = first or r["dir"]
+                groups.setdefault(r["result"].get("dataset"), []).append(
+                    f"{method}/{Path(r['dir']).name}"
+                )
+        found_manifest = _manifest(first, task) if first else None
+        here = json_digest(found_manifest[1]["sha256"], 16) if found_manifest else None
+        recorded = {d for d in groups if d}
+        if recorded - {here}:
+            out.append(f"\n**{task}'s runs were trained on different failure datasets:**\n")
+        elif recorded and None in groups:  # those may be from another dataset
+            out.append(f"\n**{task}'s runs do not all record their failure dataset:**\n")
+        else:
+            continue
+        for digest, names in groups.items():
+            which = (
+                "not recorded"
+                if digest is None
+                else f"dataset {digest}" + (" (the manifest here)" if digest == here else "")
+            )
+            out.append(f"- {which}: {' '.join(names)}\n")
+    return "".join(out)
 
 
 def _manifest(run: Path, task: str) -> tuple[Path, dict[str, Any]] | None:

@@ -360,6 +360,7 @@ class Trainer:
             "wall": self.wall(),
             # a resumed run draws fresh episodes, so it is not bit-identical to an uninterrupted one
             "resumes": self.resumes,
+            "dataset": self.dataset.digest,  # which failures, once the files are gone
             "software": versions(),
         }
         if self.oracle is not None:

@@ -11,6 +11,7 @@ import yaml
 
 from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
+from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
 from rc_bullet.report import (
     archive,
@@ -175,6 +176,8 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert result0["software"] == versions() and set(versions()) >= {"torch", "numpy"}
     assert json.loads((runs[0] / "eval.json").read_text())["software"] == versions()
     assert "Every run trained uninterrupted (none resumed from a checkpoint)." in table
+    assert result0["dataset"] == FailureDataset(datasets["shelf"]).digest
+    assert "trained on different failure datasets" not in table
     line = next(x for x in table.splitlines() if x.startswith("Software (every run): "))
     assert f"python {platform.python_version()}" in line and f"torch {versions()['torch']}" in line
     with pytest.raises(FileNotFoundError, match="no complete runs"):
@@ -195,12 +198,23 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     other = json.loads((runs[1] / "result.json").read_text())
     other["software"]["numpy"] = "0.0"
     other["resumes"] = 2
+    other["dataset"] = "0" * 16
     (runs[1] / "result.json").write_text(json.dumps(other))
     write_report(root, tmp_path / "r4")
     mixed = (tmp_path / "r4" / "table1.md").read_text()
     assert "**The runs were trained with different software**" in mixed
     assert "- shelf, numpy 0.0: rc/seed1\n" in mixed
     assert "not bit-identical to an uninterrupted run: shelf rc/seed1 (2x).\n" in mixed
+    here = FailureDataset(datasets["shelf"]).digest
+    assert "**shelf's runs were trained on different failure datasets:**\n" in mixed
+    assert f"- dataset {here} (the manifest here): rc/seed0 lazy-rc/seed0\n" in mixed
+    assert f"- dataset {'0' * 16}: rc/seed1\n" in mixed
+    del other["dataset"]  # as a run from before datasets were recorded
+    (runs[1] / "result.json").write_text(json.dumps(other))
+    write_report(root, tmp_path / "r5")
+    unrecorded = (tmp_path / "r5" / "table1.md").read_text()
+    assert "**shelf's runs do not all record their failure dataset:**\n" in unrecorded
+    assert "- not recorded: rc/seed1\n" in unrecorded
     assert f"- shelf, numpy {np.__version__}: rc/seed0 lazy-rc/seed0\n" in mixed
 
 
