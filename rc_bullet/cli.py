@@ -363,7 +363,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from rc_bullet.report import write_report
 
-    out = args.out or args.runs_dir / "report"
+    if args.out is None and len(args.runs_dir) > 1:
+        raise SystemExit("rc-bullet report: with several RUNS_DIRs give --out")
+    out = args.out or args.runs_dir[0] / "report"
     files = write_report(args.runs_dir, out)
     print((out / "table1.md").read_text())
     print("wrote " + ", ".join(str(f) for f in files))
@@ -508,7 +510,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("report", help="Table I (Markdown, CSV) and the plots of a sweep")
-    rp.add_argument("runs_dir", type=Path)
+    rp.add_argument(
+        "runs_dir", type=Path, nargs="+", help="a sweep's or archive's directory, or several"
+    )
     rp.add_argument("--out", type=Path, default=None, help="default: RUNS_DIR/report")
     rp.set_defaults(func=cmd_report)
 

@@ -45,16 +45,26 @@ def _read_json(path: Path) -> Any:
         return None
 
 
-def collect(root: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
-    """{task: {method: [run, ...]}} of every run directory with a complete training."""
-    root = Path(root)
+def collect(*roots: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
+    """{task: {method: [run, ...]}} of every run directory with a complete training, over one
+    or more roots (a sweep's or an archive's); a run found under two roots is an error."""
     found: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    seen: dict[tuple[str, str, str], Path] = {}
     for task in task_names():
         for method in METHODS:
-            for run in sorted((root / task / method).glob("seed*")):
+            runs = [
+                r for root in map(Path, roots) for r in sorted((root / task / method).glob("seed*"))
+            ]
+            for run in sorted(runs, key=lambda r: _seed_order(r.name)):
                 result = _read_json(run / "result.json")
                 if not result or not result.get("complete"):
                     continue
+                if (task, method, run.name) in seen:
+                    raise ValueError(
+                        f"{task} {method} {run.name} is in two of the roots "
+                        f"({seen[task, method, run.name]} and {run}): report one of them"
+                    )
+                seen[task, method, run.name] = run
                 progress = []
                 if (run / "progress.jsonl").exists():
                     progress = [
@@ -70,6 +80,12 @@ def collect(root: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
                     }
                 )
     return found
+
+
+def _seed_order(name: str) -> tuple[int, str]:
+    """seed2 before seed10; other names after, alphabetically."""
+    digits = name.removeprefix("seed")
+    return (int(digits), "") if digits.isdigit() else (1 << 30, name)
 
 
 def _curve_grid(runs: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
@@ -331,35 +347,28 @@ def _resume_note(found: dict[str, Any]) -> str:
 
 
 def _dataset_note(found: dict[str, Any]) -> str:
-    """Per task, where its runs were not all trained on the failure dataset whose manifest
-    the report reads (``result.json``'s ``dataset``, :attr:`FailureDataset.digest`): the
-    runs grouped by dataset. Empty when every run records that one, or none records one."""
+    """Per task whose runs were not all trained on one failure dataset, the runs grouped by
+    dataset (``result.json``'s ``dataset``, :attr:`FailureDataset.digest`; for a run from
+    before it was recorded, the digest of the manifest beside it, marked *). Empty when
+    they agree."""
     out = []
     for task, methods in found.items():
         groups: dict[str | None, list[str]] = {}
-        first = None
         for method, rs in methods.items():
             for r in rs:
-                first = first or r["dir"]
-                groups.setdefault(r["result"].get("dataset"), []).append(
-                    f"{method}/{Path(r['dir']).name}"
-                )
-        found_manifest = _manifest(first, task) if first else None
-        here = json_digest(found_manifest[1]["sha256"], 16) if found_manifest else None
-        recorded = {d for d in groups if d}
-        if recorded - {here}:
-            out.append(f"\n**{task}'s runs were trained on different failure datasets:**\n")
-        elif recorded and None in groups:  # those may be from another dataset
-            out.append(f"\n**{task}'s runs do not all record their failure dataset:**\n")
-        else:
+                name = f"{method}/{Path(r['dir']).name}"
+                digest = r["result"].get("dataset")
+                if digest is None:
+                    beside = _manifest(r["dir"], task)
+                    digest = json_digest(beside[1]["sha256"], 16) if beside else None
+                    name += "*"
+                groups.setdefault(digest, []).append(name)
+        if len(groups) < 2:
             continue
+        out.append(f"\n**{task}'s runs were trained on different failure datasets** (*: not")
+        out.append(" recorded by the run; the manifest beside it):\n")
         for digest, names in groups.items():
-            which = (
-                "not recorded"
-                if digest is None
-                else f"dataset {digest}" + (" (the manifest here)" if digest == here else "")
-            )
-            out.append(f"- {which}: {' '.join(names)}\n")
+            out.append(f"- {f'dataset {digest}' if digest else 'unknown'}: {' '.join(names)}\n")
     return "".join(out)
 
 
@@ -476,13 +485,16 @@ def _save(fig: Any, path: Path) -> None:
     atomic_write(path, buf.getvalue())
 
 
-def write_report(root: str | Path, out: str | Path) -> list[Path]:
-    """Write Table I (Markdown, CSV) and the plots; returns the files written."""
+def write_report(root: str | Path | list[str | Path], out: str | Path) -> list[Path]:
+    """Write Table I (Markdown, CSV) and the plots of the runs under ``root`` (one directory,
+    or a list of them whose runs are reported together); returns the files written."""
     from rc_bullet.tasks import TASK_CLASSES
 
-    found = collect(root)
+    roots = list(root) if isinstance(root, list) else [root]
+    found = collect(*roots)
     if not found:
-        raise FileNotFoundError(f"{root}: no complete runs (RUNS_DIR/<task>/<method>/seed<S>)")
+        where = ", ".join(map(str, roots))
+        raise FileNotFoundError(f"{where}: no complete runs (RUNS_DIR/<task>/<method>/seed<S>)")
     out = Path(out)
     rows = table(found)
     files = [out / "table1.md", out / "table1.csv"]
@@ -517,20 +529,47 @@ RESULT_FILES = (
 MODEL_FILES = ("model.zip", "vecnormalize.pkl")
 
 
+def _refuse_other_datasets(found: dict[str, Any], dest: Path) -> None:
+    """An archive keeps one failure manifest per task: refuse to replace it with another
+    dataset's while ``dest`` holds runs of that task that this archive does not replace."""
+    for task, methods in found.items():
+        first = next(r for rs in methods.values() for r in rs)
+        new = _manifest(first["dir"], task)
+        old = _read_json(dest / "failures" / task / "manifest.json")
+        if not new or not old or old.get("sha256") == new[1].get("sha256"):
+            continue
+        incoming = {(m, Path(r["dir"]).name) for m, rs in methods.items() for r in rs}
+        kept = [
+            f"{m}/{r['dir'].name}"
+            for m, rs in collect(dest).get(task, {}).items()
+            for r in rs
+            if (m, r["dir"].name) not in incoming
+        ]
+        if kept:
+            raise ValueError(
+                f"{dest}: its {task} runs {' '.join(kept)} were trained on another failure "
+                f"dataset than {new[0]}; archive into another directory and report both "
+                "(rc-bullet report DIR DIR ...)"
+            )
+
+
 def archive(root: str | Path, dest: str | Path, models: bool = False) -> list[Path]:
     """Copy the plain result files of every complete run under ``root`` (the sweep layout) to
     ``dest`` in the same layout, so a sweep's results can be committed and reported from
     there (``rc-bullet report DEST`` gives the same tables and plots). Copied: the files of
     ``RESULT_FILES``, every ``eval*.json`` and each task's failure manifest; with ``models``
     also ``model.zip``, ``vecnormalize.pkl`` and PP's ``preconditions/`` (what ``rc-bullet
-    evaluate`` needs). Files are written atomically and replace older copies. Returns the
-    files written."""
+    evaluate`` needs). Files are written atomically and replace older copies; the failure
+    manifest of a task is not replaced by another dataset's while ``dest`` keeps runs trained
+    on the old one (archive into another directory, report both). Returns the files
+    written."""
     root, dest = Path(root), Path(dest)
     if root.resolve() == dest.resolve():
         raise ValueError(f"{dest}: the archive must be another directory than {root}")
     found = collect(root)
     if not found:
         raise FileNotFoundError(f"{root}: no complete runs (RUNS_DIR/<task>/<method>/seed<S>)")
+    _refuse_other_datasets(found, dest)
     copies: dict[Path, Path] = {}  # target -> source
     for task, methods in found.items():
         for runs in methods.values():

@@ -13,6 +13,7 @@ from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
+from rc_bullet.files import json_digest
 from rc_bullet.report import (
     archive,
     collect,
@@ -206,16 +207,51 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert "- shelf, numpy 0.0: rc/seed1\n" in mixed
     assert "not bit-identical to an uninterrupted run: shelf rc/seed1 (2x).\n" in mixed
     here = FailureDataset(datasets["shelf"]).digest
-    assert "**shelf's runs were trained on different failure datasets:**\n" in mixed
-    assert f"- dataset {here} (the manifest here): rc/seed0 lazy-rc/seed0\n" in mixed
+    assert "**shelf's runs were trained on different failure datasets** (*: not" in mixed
+    assert f"- dataset {here}: rc/seed0 lazy-rc/seed0\n" in mixed
     assert f"- dataset {'0' * 16}: rc/seed1\n" in mixed
-    del other["dataset"]  # as a run from before datasets were recorded
+    del other["dataset"]  # as a run from before datasets were recorded: the manifest beside it
     (runs[1] / "result.json").write_text(json.dumps(other))
     write_report(root, tmp_path / "r5")
-    unrecorded = (tmp_path / "r5" / "table1.md").read_text()
-    assert "**shelf's runs do not all record their failure dataset:**\n" in unrecorded
-    assert "- not recorded: rc/seed1\n" in unrecorded
+    assert "different failure datasets" not in (tmp_path / "r5" / "table1.md").read_text()
     assert f"- shelf, numpy {np.__version__}: rc/seed0 lazy-rc/seed0\n" in mixed
+
+
+def test_archives_of_other_datasets_stay_apart_and_report_together(datasets, tmp_path):
+    root = tmp_path / "runs"
+    for seed in (0, 1):
+        run = root / "shelf" / "rc" / f"seed{seed}"
+        train(tiny(datasets, "rc", seed=seed), run, progress=False)
+        evaluate("shelf", [run], 2, seed=5)
+    (root / "failures").mkdir()
+    shutil.copytree(datasets["shelf"], root / "failures" / "shelf")
+    arch, other = tmp_path / "arch", tmp_path / "other"
+    archive(root, arch)
+    # another archive: seed 1 as if trained on another dataset, with that dataset's manifest
+    shutil.copytree(arch, other)
+    shutil.rmtree(other / "shelf" / "rc" / "seed0")
+    shutil.rmtree(arch / "shelf" / "rc" / "seed1")
+    manifest = other / "failures" / "shelf" / "manifest.json"
+    meta = json.loads(manifest.read_text())
+    meta["sha256"]["trajectories.npz"] = "0" * 64
+    manifest.write_text(json.dumps(meta))
+    result = other / "shelf" / "rc" / "seed1" / "result.json"
+    rec = json.loads(result.read_text())
+    del rec["dataset"]  # a run from before datasets were recorded: the manifest beside it
+    result.write_text(json.dumps(rec))
+    # archiving seed 0's dataset over the other archive would orphan its seed 1
+    with pytest.raises(ValueError, match=r"its shelf runs rc/seed1 were trained on another"):
+        archive(arch, other)
+    with pytest.raises(ValueError, match=r"shelf rc seed0 is in two of the roots"):
+        write_report([arch, root], tmp_path / "r0")
+    assert main(["report", str(arch), str(other), "--out", str(tmp_path / "r")]) == 0
+    table = (tmp_path / "r" / "table1.md").read_text()
+    assert "| shelf |" in table and "(n=2)" in table
+    digest = FailureDataset(datasets["shelf"]).digest
+    assert f"- dataset {digest}: rc/seed0\n" in table
+    assert f"- dataset {json_digest(meta['sha256'], 16)}: rc/seed1*\n" in table
+    with pytest.raises(SystemExit, match="give --out"):
+        main(["report", str(arch), str(other)])
 
 
 def test_software_differences_name_unrecorded_runs():
