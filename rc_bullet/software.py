@@ -1,6 +1,9 @@
 """The software a result was produced with: Python and the packages that shape the numbers.
 
-Results are bit-reproducible only within one set of these versions. Across two installs the
+Results are bit-reproducible only within one set of these versions, and on one kind of CPU:
+NumPy picks its SIMD kernels (and OpenBLAS its kernels) at run time from the CPU's features,
+so the same versions round differently on an AVX-512 machine and on an AVX2 one; runs
+record the CPU and NumPy's SIMD level beside the versions. Across two installs the
 same code and seed discovered the shelf's failure dataset with the same failures, types and
 run count but other bytes in every state file, and PPO's cluttered-shelf RC seed 0 gave 47.5
 and 44.5 %. So runs, evaluations, failure datasets and nominal-prefix caches record them, and
@@ -11,6 +14,7 @@ from __future__ import annotations
 
 import platform
 from importlib import metadata
+from pathlib import Path
 
 # distributions whose versions can change a trained policy or a simulated outcome
 PACKAGES = (
@@ -27,14 +31,43 @@ PACKAGES = (
 
 
 def versions() -> dict[str, str]:
-    """``{"python": ..., package: version}``; a package not installed reads "absent"."""
+    """``{"python": ..., package: version, "cpu": ..., "numpy-simd": ...}``; a package not
+    installed reads "absent"."""
     out = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "absent"
+    out["cpu"] = _cpu_model()
+    out["numpy-simd"] = _numpy_simd()
     return out
+
+
+def _cpu_model() -> str:
+    """The CPU's model name (Linux: /proc/cpuinfo), else the machine type."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _numpy_simd() -> str:
+    """The highest SIMD target NumPy dispatches to on this CPU (its build's baseline if none),
+    as ``numpy.show_runtime`` lists them; "unknown" where NumPy does not say."""
+    try:  # not public API: read the way numpy.show_runtime reads it
+        from numpy._core._multiarray_umath import (  # type: ignore[attr-defined]
+            __cpu_baseline__,
+            __cpu_dispatch__,
+            __cpu_features__,
+        )
+    except ImportError:
+        return "unknown"
+    found = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+    return (found or list(__cpu_baseline__) or ["none"])[-1]
 
 
 def differences(records: list[dict[str, str] | None]) -> dict[str, list[str]]:

@@ -254,6 +254,15 @@ def test_archives_of_other_datasets_stay_apart_and_report_together(datasets, tmp
         main(["report", str(arch), str(other)])
 
 
+def test_software_records_the_cpu_and_numpys_simd_level():
+    # NumPy and OpenBLAS pick kernels by CPU, so results are bit-identical per CPU kind only
+    v = versions()
+    assert v["cpu"].strip() == v["cpu"] != ""
+    from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__
+
+    assert v["numpy-simd"] in [*__cpu_dispatch__, *__cpu_baseline__, "none", "unknown"]
+
+
 def test_software_differences_name_unrecorded_runs():
     a = {"python": "3.11.7", "numpy": "2.4.6"}
     assert differences([a, dict(a)]) == {}
