@@ -1,13 +1,15 @@
-"""The software a result was produced with: Python and the packages that shape the numbers.
+"""The software a result was produced with: Python, the packages that shape the numbers, and
+the CPU kernels they chose.
 
-Results are bit-reproducible only within one set of these versions, and on one kind of CPU:
-NumPy picks its SIMD kernels (and OpenBLAS its kernels) at run time from the CPU's features,
-so the same versions round differently on an AVX-512 machine and on an AVX2 one; runs
-record the CPU and NumPy's SIMD level beside the versions. Across two installs the
-same code and seed discovered the shelf's failure dataset with the same failures, types and
-run count but other bytes in every state file, and PPO's cluttered-shelf RC seed 0 gave 47.5
-and 44.5 %. So runs, evaluations, failure datasets and nominal-prefix caches record them, and
-the report names runs that differ.
+Results are bit-reproducible only within one set of these versions and one kind of CPU:
+OpenBLAS (and NumPy's SIMD loops) pick their kernels at run time from the CPU's features.
+On this project's machine, forcing OpenBLAS's kernels (``OPENBLAS_CORETYPE=Sandybridge``)
+changes every state file of a discovered failure dataset, and two installs of the same code
+and versions on different machines discovered the shelf's dataset with the same failures,
+types and run count but other bytes; PPO's cluttered-shelf RC seed 0 gave 47.5 and 44.5 %
+across installs. So runs, evaluations, failure datasets and nominal-prefix caches record
+the versions, the CPU, NumPy's SIMD level and the BLAS kernels, and the report names runs
+that differ.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ def versions() -> dict[str, str]:
             out[name] = "absent"
     out["cpu"] = _cpu_model()
     out["numpy-simd"] = _numpy_simd()
+    out["blas"] = _blas()
     return out
 
 
@@ -53,6 +56,20 @@ def _cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def _blas() -> str:
+    """The BLAS libraries loaded (threadpoolctl), each with its version and the kernel
+    architecture it chose for this CPU, e.g. "openblas 0.3.31 Haswell"."""
+    import numpy  # noqa: F401  (loads its BLAS, so that it is found)
+    from threadpoolctl import threadpool_info
+
+    found = sorted(
+        " ".join(str(x) for x in (i["internal_api"], i.get("version"), i.get("architecture")) if x)
+        for i in threadpool_info()
+        if i.get("user_api") == "blas"
+    )
+    return "; ".join(found) or "none loaded"
 
 
 def _numpy_simd() -> str:

@@ -1,8 +1,11 @@
 """Training, evaluation, report and sweep on tiny budgets (learn a few hundred steps)."""
 
 import json
+import os
 import platform
 import shutil
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -261,6 +264,15 @@ def test_software_records_the_cpu_and_numpys_simd_level():
     from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__
 
     assert v["numpy-simd"] in [*__cpu_dispatch__, *__cpu_baseline__, "none", "unknown"]
+    # the BLAS kernels chosen for this process: forced ones are what it records
+    code = "from rc_bullet.software import versions; print(versions()['blas'])"
+    forced = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "OPENBLAS_CORETYPE": "Sandybridge"}, capture_output=True, text=True,
+        check=True,
+    )  # fmt: skip
+    assert forced.stdout.startswith("openblas ") and forced.stdout.strip().endswith(" Sandybridge")
+    assert v["blas"].startswith("openblas ")  # NumPy's wheels bring OpenBLAS
 
 
 def test_software_differences_name_unrecorded_runs():
