@@ -33,8 +33,8 @@ PACKAGES = (
 
 
 def versions() -> dict[str, str]:
-    """``{"python": ..., package: version, "cpu": ..., "numpy-simd": ...}``; a package not
-    installed reads "absent"."""
+    """``{"python": ..., package: version, "cpu": ..., "numpy-simd": ..., "blas": ...}``; a
+    package not installed reads "absent"."""
     out = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
