@@ -8,12 +8,19 @@ changes every state file of a discovered failure dataset, and two installs of th
 and versions on different machines discovered the shelf's dataset with the same failures,
 types and run count but other bytes; PPO's cluttered-shelf RC seed 0 gave 47.5 and 44.5 %
 across installs. So runs, evaluations, failure datasets and nominal-prefix caches record
-the versions, the CPU, NumPy's SIMD level and the BLAS kernels, and the report names runs
-that differ.
+the versions, the CPU, NumPy's SIMD level, the BLAS kernels, torch's kernel level and the
+environment variables that force any of them, and the report names runs that differ.
+
+PPO's bits depend on torch's kernels too: on this machine a 3,000-step RC run's policy
+changed with ``ATEN_CPU_CAPABILITY=default`` (torch's ATen kernels below its AVX2 level) and
+with any ``MKL_CBWR`` setting (the code path of the MKL inside torch, even ``AUTO``), not with
+``ATEN_CPU_CAPABILITY=avx2`` (the level it picks here). torch links MKL statically, so the
+BLAS scan does not see it; the variable is what can be recorded.
 """
 
 from __future__ import annotations
 
+import os
 import platform
 from importlib import metadata
 from pathlib import Path
@@ -31,10 +38,20 @@ PACKAGES = (
     "scipy",
 )
 
+# environment variables that force the kernels a library picks, so they change the bits
+KERNEL_ENV = (
+    "OPENBLAS_CORETYPE",
+    "MKL_CBWR",
+    "MKL_ENABLE_INSTRUCTIONS",
+    "ATEN_CPU_CAPABILITY",
+    "NPY_DISABLE_CPU_FEATURES",
+    "NPY_ENABLE_CPU_FEATURES",
+)
+
 
 def versions() -> dict[str, str]:
-    """``{"python": ..., package: version, "cpu": ..., "numpy-simd": ..., "blas": ...}``; a
-    package not installed reads "absent"."""
+    """``{"python": ..., package: version, "cpu": ..., "numpy-simd": ..., "blas": ...,
+    "torch-cpu": ..., "kernel-env": ...}``; a package not installed reads "absent"."""
     out = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
@@ -44,7 +61,21 @@ def versions() -> dict[str, str]:
     out["cpu"] = _cpu_model()
     out["numpy-simd"] = _numpy_simd()
     out["blas"] = _blas()
+    out["torch-cpu"] = _torch_cpu()
+    forced = [f"{k}={os.environ[k]}" for k in KERNEL_ENV if k in os.environ]
+    out["kernel-env"] = " ".join(forced) or "none"
     return out
+
+
+def _torch_cpu() -> str:
+    """The SIMD level of torch's ATen CPU kernels, e.g. "AVX2" ("DEFAULT" when forced below
+    it); "unknown" where torch is absent or does not say."""
+    try:
+        import torch
+
+        return str(torch.backends.cpu.get_cpu_capability())
+    except (ImportError, AttributeError):
+        return "unknown"
 
 
 def _cpu_model() -> str:

@@ -25,7 +25,7 @@ from rc_bullet.report import (
     steps_to_reach,
     write_report,
 )
-from rc_bullet.software import differences, versions
+from rc_bullet.software import KERNEL_ENV, differences, versions
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import plan_jobs, run_job
 from rc_bullet.train import is_complete, train
@@ -273,6 +273,28 @@ def test_software_records_the_cpu_and_numpys_simd_level():
     )  # fmt: skip
     assert forced.stdout.startswith("openblas ") and forced.stdout.strip().endswith(" Sandybridge")
     assert v["blas"].startswith("openblas ")  # NumPy's wheels bring OpenBLAS
+
+
+def test_software_records_torchs_kernels_and_the_variables_that_force_kernels():
+    # torch's ATen kernels and its static MKL change PPO's bits too; only their level and the
+    # forcing variables can be read
+    v = versions()
+    assert v["torch-cpu"] not in ("", "unknown", "DEFAULT")
+    env = {k: x for k, x in os.environ.items() if k not in KERNEL_ENV}
+    assert versions_in(env)["kernel-env"] == "none"
+    forced = versions_in({**env, "ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "AUTO"})
+    assert forced["torch-cpu"] == "DEFAULT"
+    assert forced["kernel-env"] == "MKL_CBWR=AUTO ATEN_CPU_CAPABILITY=default"
+    assert differences([v, forced]).keys() >= {"torch-cpu", "kernel-env"}
+
+
+def versions_in(env: dict[str, str]) -> dict[str, str]:
+    """``versions()`` in a fresh interpreter with environment ``env``."""
+    code = "import json; from rc_bullet.software import versions; print(json.dumps(versions()))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout)
 
 
 def test_software_differences_name_unrecorded_runs():
