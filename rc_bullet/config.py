@@ -516,7 +516,11 @@ class LazyConfig:
     ``min_samples`` outcomes and ``min_class`` of each class. Even then the real rollout runs
     with probability ``real_prob``. ``holdout`` is the fraction of outcomes held out for each of
     the two splits; ``min_predicted`` the fewest predicted positives a split must have for its
-    precision to count. LightGBM: ``n_estimators`` trees of ``num_leaves`` leaves.
+    precision to count. ``threshold_z``: the threshold's calibration precision is judged by
+    its Wilson lower bound this many standard errors down (1: about 19 correct positives
+    before 0.95 can count; 0: the point estimate, the paper's "precision >= 0.95 on held-out
+    data"); the confirmation split is always judged by its point estimate. LightGBM:
+    ``n_estimators`` trees of ``num_leaves`` leaves.
     """
 
     precision: float = 0.95
@@ -525,6 +529,7 @@ class LazyConfig:
     min_class: int = 20
     holdout: float = 0.2
     min_predicted: int = 5
+    threshold_z: float = 1.0
     n_estimators: int = 50
     num_leaves: int = 7
     learning_rate: float = 0.1
@@ -539,6 +544,10 @@ class LazyConfig:
             raise ConfigError(f"LazyConfig.real_prob must be in [0, 1], got {self.real_prob}")
         if not 0.0 < self.holdout < 0.5:
             raise ConfigError(f"LazyConfig.holdout must be in (0, 0.5), got {self.holdout}")
+        if not (math.isfinite(self.threshold_z) and self.threshold_z >= 0.0):
+            raise ConfigError(
+                f"LazyConfig.threshold_z must be finite and >= 0, got {self.threshold_z}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)

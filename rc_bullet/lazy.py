@@ -187,7 +187,9 @@ class OptionClassifiers:
             model = _fit(x[fit], y[fit], cfg, self.seed)
             self.models[k] = model
             cal, con = part == CALIBRATE, part == CONFIRM
-            t = choose_threshold(_predict(model, x[cal]), y[cal], cfg.precision, cfg.min_predicted)
+            t = choose_threshold(
+                _predict(model, x[cal]), y[cal], cfg.precision, cfg.min_predicted, cfg.threshold_z
+            )
             if t is None:
                 continue
             st.threshold = t

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from rc_bullet.config import LazyConfig
+from rc_bullet.config import ConfigError, LazyConfig
 from rc_bullet.lazy import OptionClassifiers, Preconditions, choose_threshold, precision_recall
 
 
@@ -166,3 +166,35 @@ def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skil
     traj["run_success"] = np.ones(120, bool)  # one outcome everywhere: nothing to learn
     with pytest.raises(ValueError, match="skill 0: the trajectories hold only one outcome"):
         Preconditions.fit(traj, 2, LazyConfig())
+
+
+@pytest.mark.parametrize("n", [80, 120, 160])
+def test_threshold_z_zero_needs_less_evidence_than_the_bound(n):
+    # the same outcomes: the point estimate (z = 0) accepts a threshold no later than the
+    # Wilson bound does, and the confirmation split still gates it
+    active = {}
+    for z in (0.0, 1.0):
+        clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
+        _fill(clf, n, np.random.default_rng(1))
+        clf.refit()
+        st = clf.stats[0]
+        active[z] = st.active
+        if st.active:
+            assert st.precision >= 0.95 and st.calib_precision >= 0.95
+    assert active[0.0] >= active[1.0]
+
+
+def test_threshold_z_zero_becomes_active_where_the_bound_does_not():
+    runs = {}
+    for z in (0.0, 1.0):
+        clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
+        _fill(clf, 120, np.random.default_rng(1))
+        clf.refit()
+        runs[z] = clf.stats[0].active
+    assert runs == {0.0: True, 1.0: False}
+
+
+def test_threshold_z_must_be_finite_and_not_negative():
+    for bad in (-0.5, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="threshold_z"):
+            LazyConfig(threshold_z=bad)
