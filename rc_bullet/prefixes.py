@@ -144,7 +144,13 @@ class NominalPrefixes:
                 " it (delete it or give another cache directory)"
             )
         built_with = meta.get("software")  # None: a cache from before versions were recorded
-        other = differences([built_with, versions()]) if built_with else {}
+        now = versions()
+        # only what the cache recorded: an entry added to the record since is not a difference
+        other = (
+            differences([built_with, {k: now[k] for k in built_with if k in now}])
+            if built_with
+            else {}
+        )
         if other:
             # not refused: the settings match, but the bits may not (rc_bullet.software)
             warnings.warn(

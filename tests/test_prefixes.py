@@ -3,6 +3,7 @@ settings is refused."""
 
 import dataclasses
 import json
+import warnings
 
 import pytest
 
@@ -77,6 +78,13 @@ def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
     meta["software"]["pybullet"] = "0.0"
     path.write_text(json.dumps(meta))
     with pytest.warns(UserWarning, match=r"built with other software \(pybullet\)"):
+        assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
+    # an entry the record gained after the cache was built is unknown there, not different
+    meta["software"]["pybullet"] = versions()["pybullet"]
+    del meta["software"]["kernel-env"], meta["software"]["torch-cpu"]
+    path.write_text(json.dumps(meta))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
     bullet = next(cache.glob("failures/*/state.bullet"))
     bullet.write_bytes(bullet.read_bytes()[:-7])
