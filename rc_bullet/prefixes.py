@@ -29,7 +29,7 @@ from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, s
 from rc_bullet.rollout import outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
-from rc_bullet.software import differences, versions
+from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES, Task, make_task
 
 PREFIX_FORMAT = 1
@@ -146,15 +146,11 @@ class NominalPrefixes:
         built_with = meta.get("software")  # None: a cache from before versions were recorded
         now = versions()
         # only what the cache recorded: an entry added to the record since is not a difference
-        other = (
-            differences([built_with, {k: now[k] for k in built_with if k in now}])
-            if built_with
-            else {}
-        )
+        other = sorted(k for k, v in (built_with or {}).items() if now.get(k) != v)
         if other:
             # not refused: the settings match, but the bits may not (rc_bullet.software)
             warnings.warn(
-                f"{self.path}: built with other software ({', '.join(sorted(other))}); its"
+                f"{self.path}: built with other software ({', '.join(other)}); its"
                 " outcomes may differ from simulating the episodes with this install",
                 stacklevel=2,
             )

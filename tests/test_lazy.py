@@ -168,16 +168,21 @@ def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skil
         Preconditions.fit(traj, 2, LazyConfig())
 
 
+def _stats_after(z: float, n: int):
+    """One option's classifier stats after ``n`` learnable outcomes, refit with ``z``."""
+    clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
+    _fill(clf, n, np.random.default_rng(1))
+    clf.refit()
+    return clf.stats[0]
+
+
 @pytest.mark.parametrize("n", [80, 120, 160])
 def test_threshold_z_zero_needs_less_evidence_than_the_bound(n):
     # the same outcomes: the point estimate (z = 0) accepts a threshold no later than the
     # Wilson bound does, and the confirmation split still gates it
     active = {}
     for z in (0.0, 1.0):
-        clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
-        _fill(clf, n, np.random.default_rng(1))
-        clf.refit()
-        st = clf.stats[0]
+        st = _stats_after(z, n)
         active[z] = st.active
         if st.active:
             assert st.precision >= 0.95 and st.calib_precision >= 0.95
@@ -185,12 +190,7 @@ def test_threshold_z_zero_needs_less_evidence_than_the_bound(n):
 
 
 def test_threshold_z_zero_becomes_active_where_the_bound_does_not():
-    runs = {}
-    for z in (0.0, 1.0):
-        clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
-        _fill(clf, 120, np.random.default_rng(1))
-        clf.refit()
-        runs[z] = clf.stats[0].active
+    runs = {z: _stats_after(z, 120).active for z in (0.0, 1.0)}
     assert runs == {0.0: True, 1.0: False}
 
 
