@@ -170,18 +170,52 @@ def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, A
 NOTHING_LEARNED = 0.005  # a mean test success below this is no level to reach
 
 
-def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | None:
-    """Control steps Lazy RC needs to reach RC's final (mean) test-split success."""
+BOOTSTRAP_DRAWS = 2000
+
+
+def _crossings(
+    g_rc: np.ndarray, v_rc: np.ndarray, g_lz: np.ndarray, v_lz: np.ndarray
+) -> tuple[float, float | None, float | None, float | None]:
+    """RC's final mean level, the control steps at which each mean curve first reaches it,
+    and Lazy RC's relative saving (None where RC learned nothing or Lazy RC never got
+    there)."""
+    target = float(v_rc.mean(0)[-1])
+    # RC ending at (about) zero leaves no level to reach: any curve "reaches" it at once
+    if target < NOTHING_LEARNED:
+        return target, None, None, None
+    rc_steps = steps_to_reach(g_rc, v_rc.mean(0), target)
+    lz_steps = steps_to_reach(g_lz, v_lz.mean(0), target)
+    saving = None if lz_steps is None or not rc_steps else 1.0 - lz_steps / rc_steps
+    return target, rc_steps, lz_steps, saving
+
+
+def lazy_savings(
+    methods: dict[str, list[dict[str, Any]]], rng: np.random.Generator | None = None
+) -> dict[str, Any] | None:
+    """Control steps Lazy RC needs to reach RC's final (mean) test-split success, with a
+    95 % bootstrap interval of the saving over the seeds (each method's runs resampled with
+    replacement, ``BOOTSTRAP_DRAWS`` times, from ``rng``; default seed 0, so a report is
+    reproducible)."""
     rc, lazy = methods.get("rc", []), methods.get("lazy-rc", [])
     if not rc or not lazy:
         return None
     g_rc, v_rc = _curve_grid(rc)
     g_lz, v_lz = _curve_grid(lazy)
-    target = float(v_rc.mean(0)[-1])
-    # RC ending at (about) zero leaves no level to reach: any curve "reaches" it at once
-    learned = target >= NOTHING_LEARNED
-    rc_steps = steps_to_reach(g_rc, v_rc.mean(0), target) if learned else None
-    lz_steps = steps_to_reach(g_lz, v_lz.mean(0), target) if learned else None
+    target, rc_steps, lz_steps, saving = _crossings(g_rc, v_rc, g_lz, v_lz)
+    interval, unreached = None, None
+    if saving is not None and len(rc) + len(lazy) > 2:
+        rng = np.random.default_rng(0) if rng is None else rng
+        draws = []
+        for _ in range(BOOTSTRAP_DRAWS):
+            i = rng.integers(0, len(rc), len(rc))
+            j = rng.integers(0, len(lazy), len(lazy))
+            _, r, _, d = _crossings(g_rc, v_rc[i], g_lz, v_lz[j])
+            if r:  # a draw whose RC learned nothing has no level to reach
+                draws.append(-np.inf if d is None else d)  # never reached: worst of all
+        if draws:
+            a = np.asarray(draws)
+            lo, hi = np.quantile(a, [0.025, 0.975], method="inverted_cdf")
+            interval, unreached = (float(lo), float(hi)), float(np.mean(np.isinf(a)))
     return {
         "rc_final_test_success": target,
         "rc_steps": rc_steps,
@@ -193,8 +227,17 @@ def lazy_savings(methods: dict[str, list[dict[str, Any]]]) -> dict[str, Any] | N
         "rc_mean_test_success": float(v_rc.mean()),
         "lazy_mean_test_success": float(v_lz.mean()),
         # both curves judged by the same rule: the first crossing of RC's final level
-        "saving": None if lz_steps is None or not rc_steps else 1.0 - lz_steps / rc_steps,
+        "saving": saving,
+        # 95 % over seed resamples; -inf = Lazy RC's resampled curve never reached the level
+        "saving_ci95": interval,
+        "saving_unreached": unreached,
     }
+
+
+def _signed(saving: float) -> str:
+    if not np.isfinite(saving):
+        return "never"
+    return f"{100 * saving:.0f} % fewer" if saving >= 0 else f"{-100 * saving:.0f} % more"
 
 
 def _relative(saving: float | None) -> str:
@@ -240,6 +283,17 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                 f"RC's mean curve first reaches it at {s['rc_steps']:.0f} control steps, Lazy "
                 f"RC's at {lz}{_relative(fewer)}"
             )
+            if s["saving_ci95"] is not None:
+                reach += (
+                    f"; resampling each method's seeds ({BOOTSTRAP_DRAWS} draws), the saving's "
+                    f"95 % interval is {_signed(s['saving_ci95'][0])} to "
+                    f"{_signed(s['saving_ci95'][1])}"
+                )
+                if s["saving_unreached"]:
+                    reach += (
+                        f" (in {100 * s['saving_unreached']:.0f} % of the draws Lazy RC's curve "
+                        "never reaches the level)"
+                    )
         else:
             reach = "RC learned nothing on the test split, so there is no level to reach"
         out.write(

@@ -352,6 +352,21 @@ def test_lazy_savings_compares_crossings_only_where_rc_learned_something():
     assert s["rc_mean_test_success"] > 0  # the area is still reported
 
 
+def test_lazy_savings_interval_resamples_the_seeds():
+    rc = [_curve_run([(0, 0.0), (100, 0.4), (200, 0.8)])] * 3
+    lazy = [_curve_run([(0, 0.0), (100, 0.8), (200, 0.9)])] * 3
+    s = lazy_savings({"rc": rc, "lazy-rc": lazy})
+    assert s["saving_ci95"] == pytest.approx((0.5, 0.5)) and s["saving_unreached"] == 0.0
+    # one Lazy RC seed of three never learns: a draw holding it twice or more (7/27 of them)
+    # never reaches RC's level, one holding it once saves 0.625, none 0.75
+    rc = [_curve_run([(0, 0.0), (100, 0.25), (200, 0.5)])] * 3
+    good, flat = _curve_run([(0, 0.0), (100, 1.0), (200, 1.0)]), _curve_run([(0, 0.0), (200, 0.0)])
+    s = lazy_savings({"rc": rc, "lazy-rc": [good, good, flat]}, rng=np.random.default_rng(1))
+    assert s["saving"] == pytest.approx(0.625)
+    assert s["saving_ci95"][0] == -np.inf and s["saving_ci95"][1] == pytest.approx(0.75)
+    assert s["saving_unreached"] == pytest.approx(7 / 27, abs=0.03)
+
+
 def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
     cfg = tmp_path / "t.yaml"
     cfg.write_text("eval_every: 10000\nppo: {n_envs: 2, n_steps: 4, batch_size: 8, n_epochs: 1}\n")
