@@ -215,7 +215,8 @@ def lazy_savings(
         if draws:
             a = np.asarray(draws)
             lo, hi = np.quantile(a, [0.025, 0.975], method="inverted_cdf")
-            interval, unreached = (float(lo), float(hi)), float(np.mean(np.isinf(a)))
+            bound = [None if np.isinf(x) else float(x) for x in (lo, hi)]
+            interval, unreached = (bound[0], bound[1]), float(np.mean(np.isinf(a)))
     return {
         "rc_final_test_success": target,
         "rc_steps": rc_steps,
@@ -228,14 +229,14 @@ def lazy_savings(
         "lazy_mean_test_success": float(v_lz.mean()),
         # both curves judged by the same rule: the first crossing of RC's final level
         "saving": saving,
-        # 95 % over seed resamples; -inf = Lazy RC's resampled curve never reached the level
+        # 95 % over seed resamples; a bound of None: Lazy RC's curve never reached the level
         "saving_ci95": interval,
         "saving_unreached": unreached,
     }
 
 
-def _signed(saving: float) -> str:
-    if not np.isfinite(saving):
+def _signed(saving: float | None) -> str:
+    if saving is None:
         return "never"
     return f"{100 * saving:.0f} % fewer" if saving >= 0 else f"{-100 * saving:.0f} % more"
 

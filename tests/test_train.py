@@ -363,7 +363,7 @@ def test_lazy_savings_interval_resamples_the_seeds():
     good, flat = _curve_run([(0, 0.0), (100, 1.0), (200, 1.0)]), _curve_run([(0, 0.0), (200, 0.0)])
     s = lazy_savings({"rc": rc, "lazy-rc": [good, good, flat]}, rng=np.random.default_rng(1))
     assert s["saving"] == pytest.approx(0.625)
-    assert s["saving_ci95"][0] == -np.inf and s["saving_ci95"][1] == pytest.approx(0.75)
+    assert s["saving_ci95"][0] is None and s["saving_ci95"][1] == pytest.approx(0.75)
     assert s["saving_unreached"] == pytest.approx(7 / 27, abs=0.03)
 
 
