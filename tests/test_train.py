@@ -14,15 +14,14 @@ import yaml
 
 from rc_bullet.cli import main
 from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
+from rc_bullet.curves import lazy_savings, steps_to_reach
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
 from rc_bullet.files import json_digest
 from rc_bullet.report import (
     archive,
     collect,
-    lazy_savings,
     recovery_by_type,
-    steps_to_reach,
     write_report,
 )
 from rc_bullet.software import KERNEL_ENV, differences, versions
