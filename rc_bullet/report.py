@@ -131,15 +131,14 @@ def table(found: dict[str, dict[str, list[dict[str, Any]]]]) -> list[dict[str, A
 
 
 def _signed(saving: float | None) -> str:
+    """A relative saving in words; None (the level never reached) is "never"."""
     if saving is None:
         return "never"
     return f"{100 * saving:.0f} % fewer" if saving >= 0 else f"{-100 * saving:.0f} % more"
 
 
 def _relative(saving: float | None) -> str:
-    if saving is None:
-        return ""
-    return f" ({100 * saving:.0f} % fewer)" if saving >= 0 else f" ({-100 * saving:.0f} % more)"
+    return "" if saving is None else f" ({_signed(saving)})"
 
 
 def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
