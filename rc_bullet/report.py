@@ -6,7 +6,8 @@ plain files (no models) of a sweep elsewhere, to be committed and reported from.
 
 - ``table1.md`` / ``table1.csv``: overall success per task of Nom, Nom+RC, Nom+Lazy RC,
   Nom+PP, Nom+RLR; mean over seeds with a 95 % Student-t interval (Nom: the Wilson interval
-  over the evaluation episodes, which every run of a task shares), plus Lazy RC's savings;
+  over the evaluation episodes, which every run of a task shares), plus Lazy RC's savings
+  and the wall time each method's runs took (training, curve scoring, evaluation);
 - ``curves_<task>.png``: test-split recovery success vs simulated control steps, mean and
   min-max over seeds;
 - ``options_<task>.png``: the paper's Fig. 8, how often RC picks each nominal option in each
@@ -33,6 +34,7 @@ from rc_bullet.files import atomic_write, json_digest
 from rc_bullet.registration import task_names
 from rc_bullet.software import differences
 from rc_bullet.stats import mean_ci, wilson
+from rc_bullet.sweep import wall_times
 from rc_bullet.vocab import METHODS
 
 LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
@@ -166,6 +168,7 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
     out.write(_software_note(found))
     out.write(_resume_note(found))
     out.write(_dataset_note(found))
+    out.write(_time_note(found))
     for task, methods in found.items():
         s = lazy_savings(methods)
         if s is None:
@@ -236,6 +239,29 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
                 "at the end.\n"
             )
     return out.getvalue()
+
+
+def _time_note(found: dict[str, Any]) -> str:
+    rows = wall_times(found)
+    if not rows:
+        return ""
+    out = ["\n### Where the time went\n\n"]
+    out.append("| task | method | runs | training | curve scoring | evaluation | all its runs |\n")
+    out.append("|---|---|---|---|---|---|---|\n")
+    for r in rows:
+        out.append(
+            f"| {r['task']} | {r['method']} | {r['runs']} | {r['training_s']:.0f} s | "
+            f"{r['curve_s']:.0f} s | {r['evaluation_s']:.0f} s | {r['total_s'] / 3600:.2f} h |\n"
+        )
+    hours = sum(r["total_s"] for r in rows) / 3600
+    n = sum(r["runs"] for r in rows)
+    out.append(
+        f"\nWall time of a run, mean over the seeds, as each run recorded it (a resumed run's "
+        f"processes added up). All {n} runs: {hours:.2f} h of one worker each, so at least "
+        f"{hours / 2:.2f} h on two workers; the failure datasets' discovery and the shared "
+        "nominal prefixes come on top, once per task.\n"
+    )
+    return "".join(out)
 
 
 def _software_note(found: dict[str, Any]) -> str:

@@ -29,7 +29,7 @@ from typing import Any
 
 from rc_bullet.config import TrainConfig
 from rc_bullet.progress import Progress
-from rc_bullet.vocab import Method
+from rc_bullet.vocab import METHODS, Method
 
 
 @dataclass(frozen=True)
@@ -279,6 +279,34 @@ def _steps_done(run: Path, timesteps: int) -> int:
         return 0
 
 
+def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per task and method of the runs :func:`rc_bullet.report.collect` found: the mean wall
+    seconds of training, learning-curve scoring and evaluation, and their sum over the runs,
+    from the split :func:`record_wall_time` completes in each ``result.json`` (it adds up the
+    processes of a resumed run; runs without a split are left out)."""
+    rows = []
+    for task, methods in found.items():
+        for method in METHODS:
+            walls = [r["result"].get("wall") for r in methods.get(method, [])]
+            walls = [w for w in walls if w and "training_s" in w]
+            if not walls:
+                continue
+            parts = {
+                "training_s": [w["training_s"] for w in walls],
+                "curve_s": [w.get("curve_s", 0.0) for w in walls],
+                "evaluation_s": [
+                    w.get("evaluation_nominal_s", 0.0) + w.get("evaluation_recovery_s", 0.0)
+                    for w in walls
+                ],
+            }
+            total = float(sum(map(sum, parts.values())))
+            rows.append(
+                {"task": task, "method": method, "runs": len(walls), "total_s": total}
+                | {k: sum(v) / len(v) for k, v in parts.items()}
+            )
+    return rows
+
+
 def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
     c = job.cfg
     if r.get("skipped"):
@@ -340,4 +368,5 @@ __all__ = [
     "run_dir",
     "run_job",
     "sweep",
+    "wall_times",
 ]

@@ -26,7 +26,7 @@ from rc_bullet.report import (
 )
 from rc_bullet.software import KERNEL_ENV, differences, versions
 from rc_bullet.stats import mean_ci, wilson
-from rc_bullet.sweep import plan_jobs, run_job
+from rc_bullet.sweep import plan_jobs, run_job, wall_times
 from rc_bullet.train import is_complete, train
 
 TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
@@ -174,6 +174,7 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     assert "| option | outcomes seen | first in use at |" in table
     assert "| 0 Pick |" in table and "| 2 Place |" in table
     assert "Averaged over the whole budget (the area under the mean curve), RC scores" in table
+    assert "### Where the time went" in table and "| shelf | rc | 2 | " in table
     # the software each run was trained with: one line while the runs agree
     result0 = json.loads((runs[0] / "result.json").read_text())
     assert result0["software"] == versions() and set(versions()) >= {"torch", "numpy"}
@@ -364,6 +365,27 @@ def test_lazy_savings_interval_resamples_the_seeds():
     assert s["saving"] == pytest.approx(0.625)
     assert s["saving_ci95"][0] is None and s["saving_ci95"][1] == pytest.approx(0.75)
     assert s["saving_unreached"] == pytest.approx(7 / 27, abs=0.03)
+
+
+def test_wall_times_add_up_each_runs_split_and_skip_runs_without_one():
+    def run(training, curve=0.0, evaluation=None):
+        wall = {"training_s": training, "curve_s": curve}
+        if evaluation is not None:
+            wall |= {"evaluation_nominal_s": 1.0, "evaluation_recovery_s": evaluation - 1.0}
+        return {"result": {"wall": wall}}
+
+    found = {
+        "shelf": {
+            "rc": [run(600.0, 40.0, 20.0), run(800.0, 60.0, 30.0), {"result": {}}],
+            "pp": [run(100.0)],  # not evaluated yet: no evaluation time
+        }
+    }
+    rows = {r["method"]: r for r in wall_times(found)}
+    assert set(rows) == {"rc", "pp"}  # methods in METHODS order, runs without a split left out
+    rc = rows["rc"]
+    assert rc["runs"] == 2 and rc["training_s"] == 700.0 and rc["curve_s"] == 50.0
+    assert rc["evaluation_s"] == 25.0 and rc["total_s"] == 1550.0
+    assert rows["pp"]["total_s"] == 100.0 and rows["pp"]["evaluation_s"] == 0.0
 
 
 def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
