@@ -249,17 +249,23 @@ def _time_note(found: dict[str, Any]) -> str:
     out.append("| task | method | runs | training | curve scoring | evaluation | all its runs |\n")
     out.append("|---|---|---|---|---|---|---|\n")
     for r in rows:
+        ev = "-" if r["evaluation_s"] is None else f"{r['evaluation_s']:.0f} s"
         out.append(
             f"| {r['task']} | {r['method']} | {r['runs']} | {r['training_s']:.0f} s | "
-            f"{r['curve_s']:.0f} s | {r['evaluation_s']:.0f} s | {r['total_s'] / 3600:.2f} h |\n"
+            f"{r['curve_s']:.0f} s | {ev} | {r['total_s'] / 3600:.2f} h |\n"
         )
     hours = sum(r["total_s"] for r in rows) / 3600
     n = sum(r["runs"] for r in rows)
+    total = (
+        f"All {n} runs: {hours:.2f} h of one worker each, so at least {hours / 2:.2f} h on two"
+        if n > 1
+        else f"The run: {hours:.2f} h"
+    )
     out.append(
-        f"\nWall time of a run, mean over the seeds, as each run recorded it (a resumed run's "
-        f"processes added up). All {n} runs: {hours:.2f} h of one worker each, so at least "
-        f"{hours / 2:.2f} h on two workers; the failure datasets' discovery and the shared "
-        "nominal prefixes come on top, once per task.\n"
+        "\nWall time of a run, mean over the seeds, as each run recorded it (a resumed run's "
+        f"processes added up; '-': no evaluation timed, as outside a sweep). {total}; the "
+        "failure datasets' discovery and the shared nominal prefixes come on top, once per "
+        "task.\n"
     )
     return "".join(out)
 

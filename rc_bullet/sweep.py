@@ -281,9 +281,10 @@ def _steps_done(run: Path, timesteps: int) -> int:
 
 def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
     """Per task and method of the runs :func:`rc_bullet.report.collect` found: the mean wall
-    seconds of training, learning-curve scoring and evaluation, and their sum over the runs,
-    from the split :func:`record_wall_time` completes in each ``result.json`` (it adds up the
-    processes of a resumed run; runs without a split are left out)."""
+    seconds of training, learning-curve scoring and evaluation (None where no run recorded
+    one: only a sweep times its evaluation), and their sum over the runs, from the split
+    :func:`record_wall_time` completes in each ``result.json`` (it adds up the processes of
+    a resumed run; runs without a split are left out)."""
     rows = []
     for task, methods in found.items():
         for method in METHODS:
@@ -294,15 +295,16 @@ def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
             parts = {
                 "training_s": [w["training_s"] for w in walls],
                 "curve_s": [w.get("curve_s", 0.0) for w in walls],
-                "evaluation_s": [
-                    w.get("evaluation_nominal_s", 0.0) + w.get("evaluation_recovery_s", 0.0)
+                "evaluation_s": [  # only a sweep's evaluation records its time
+                    w.get("evaluation_nominal_s", 0.0) + w["evaluation_recovery_s"]
                     for w in walls
+                    if "evaluation_recovery_s" in w
                 ],
             }
             total = float(sum(map(sum, parts.values())))
             rows.append(
                 {"task": task, "method": method, "runs": len(walls), "total_s": total}
-                | {k: sum(v) / len(v) for k, v in parts.items()}
+                | {k: sum(v) / len(v) if v else None for k, v in parts.items()}
             )
     return rows
 

@@ -377,7 +377,7 @@ def test_wall_times_add_up_each_runs_split_and_skip_runs_without_one():
     found = {
         "shelf": {
             "rc": [run(600.0, 40.0, 20.0), run(800.0, 60.0, 30.0), {"result": {}}],
-            "pp": [run(100.0)],  # not evaluated yet: no evaluation time
+            "pp": [run(100.0)],  # trained outside a sweep: no evaluation timed
         }
     }
     rows = {r["method"]: r for r in wall_times(found)}
@@ -385,7 +385,7 @@ def test_wall_times_add_up_each_runs_split_and_skip_runs_without_one():
     rc = rows["rc"]
     assert rc["runs"] == 2 and rc["training_s"] == 700.0 and rc["curve_s"] == 50.0
     assert rc["evaluation_s"] == 25.0 and rc["total_s"] == 1550.0
-    assert rows["pp"]["total_s"] == 100.0 and rows["pp"]["evaluation_s"] == 0.0
+    assert rows["pp"]["total_s"] == 100.0 and rows["pp"]["evaluation_s"] is None
 
 
 def test_cli_train_json_and_config_errors(datasets, tmp_path, capsys):
