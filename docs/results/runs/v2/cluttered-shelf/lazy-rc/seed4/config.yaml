@@ -1,6 +1,6 @@
 task: cluttered-shelf
 method: lazy-rc
-failures: runs/v2/failures/cluttered-shelf
+failures: /work/runs/clb/failures/cluttered-shelf
 timesteps: 200000
 seed: 4
 eval_every: 25000
@@ -36,6 +36,7 @@ lazy:
   min_class: 20
   holdout: 0.2
   min_predicted: 5
+  threshold_z: 1.0
   n_estimators: 50
   num_leaves: 7
   learning_rate: 0.1
