@@ -279,6 +279,14 @@ def _steps_done(run: Path, timesteps: int) -> int:
         return 0
 
 
+def _evaluation_s(wall: dict[str, Any]) -> float | None:
+    """The evaluation's wall seconds in a run's split; None where it was not timed (only a
+    sweep's evaluation is, :func:`record_wall_time`)."""
+    if "evaluation_recovery_s" not in wall:
+        return None
+    return float(wall.get("evaluation_nominal_s", 0.0) + wall["evaluation_recovery_s"])
+
+
 def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
     """Per task and method of the runs :func:`rc_bullet.report.collect` found: the mean wall
     seconds of training, learning-curve scoring and evaluation (None where no run recorded
@@ -295,11 +303,7 @@ def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
             parts = {
                 "training_s": [w["training_s"] for w in walls],
                 "curve_s": [w.get("curve_s", 0.0) for w in walls],
-                "evaluation_s": [  # only a sweep's evaluation records its time
-                    w.get("evaluation_nominal_s", 0.0) + w["evaluation_recovery_s"]
-                    for w in walls
-                    if "evaluation_recovery_s" in w
-                ],
+                "evaluation_s": [e for e in map(_evaluation_s, walls) if e is not None],
             }
             total = float(sum(map(sum, parts.values())))
             rows.append(
@@ -315,10 +319,9 @@ def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
         state = "skipped (done)"
     else:
         w = r["train"].get("wall", {})
-        ev = w.get("evaluation_nominal_s", 0) + w.get("evaluation_recovery_s", 0)
         state = (
             f"training {w.get('training_s', 0):.0f} s, curve {w.get('curve_s', 0):.0f} s, "
-            f"evaluation {ev:.0f} s"
+            f"evaluation {_evaluation_s(w) or 0:.0f} s"
         )
     return (
         f"[{k}/{n}] {c.task} {c.method} seed {c.seed}: overall {r['overall_success']:.3f}, "

@@ -381,7 +381,7 @@ def test_wall_times_add_up_each_runs_split_and_skip_runs_without_one():
         }
     }
     rows = {r["method"]: r for r in wall_times(found)}
-    assert set(rows) == {"rc", "pp"}  # methods in METHODS order, runs without a split left out
+    assert set(rows) == {"rc", "pp"}  # a run without a split is left out
     rc = rows["rc"]
     assert rc["runs"] == 2 and rc["training_s"] == 700.0 and rc["curve_s"] == 50.0
     assert rc["evaluation_s"] == 25.0 and rc["total_s"] == 1550.0
