@@ -24,7 +24,7 @@ import numpy as np
 from rc_bullet.config import DetectorConfig
 from rc_bullet.control import ArmController
 from rc_bullet.sim import World
-from rc_bullet.types import FailureEvent, Pose, rotation_angle
+from rc_bullet.types import FailureEvent, Pose, norm, rotation_angle
 from rc_bullet.vocab import FailureType
 
 
@@ -133,7 +133,7 @@ class FailureDetector:
         def event(kind: FailureType, detail: str) -> FailureEvent:
             return FailureEvent(kind, skill, step, detail)
 
-        force = float(np.linalg.norm(self.wrist_force()))
+        force = norm(self.wrist_force())
         if force > self.force_threshold:
             if self.held and self._grasp is not None:
                 turned = rotation_angle(self.in_hand().rotation, self._grasp.rotation)
@@ -144,7 +144,7 @@ class FailureDetector:
                     )
             return event("collision", f"wrist force {force:.1f} N > {self.force_threshold:.0f} N")
         if self.held and self._grasp is not None:
-            moved = float(np.linalg.norm(self.in_hand().position - self._grasp.position))
+            moved = norm(self.in_hand().position - self._grasp.position)
             if moved > cfg.drop_distance:
                 return event("dropped", f"object {moved * 100:.1f} cm from its place in the hand")
         if closing and "missed" not in quiet and self.ctl.gripper_opening() < cfg.missed_opening:

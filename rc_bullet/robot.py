@@ -77,8 +77,8 @@ class ArmModel:
         fid = self.tcp_id if frame is None else self.model.getFrameId(frame)
         if fid >= self.model.nframes:
             raise ModelError(f"no frame {frame!r}")
-        pin.framesForwardKinematics(self.model, self.data, self._check_q(q))
-        m = self.data.oMf[fid]
+        pin.forwardKinematics(self.model, self.data, self._check_q(q))
+        m = pin.updateFramePlacement(self.model, self.data, fid)  # that frame only
         return Pose.from_matrix(m.rotation, m.translation)
 
     def tcp_pose(self, q: np.ndarray) -> Pose:
@@ -92,8 +92,9 @@ class ArmModel:
         TCP Jacobian in LOCAL_WORLD_ALIGNED (linear rows first) and gravity torques (N m)."""
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        oMf = d.oMf[self.tcp_id]
+        # the TCP's placement only (what updateFramePlacements gives it, to the bit); the
+        # frame Jacobian is built from the joint placements, not from oMf
+        oMf = pin.updateFramePlacement(m, d, self.tcp_id)
         jac = pin.getFrameJacobian(m, d, self.tcp_id, pin.LOCAL_WORLD_ALIGNED)
         g = pin.computeGeneralizedGravity(m, d, q)
         e_pos = goal_position - oMf.translation

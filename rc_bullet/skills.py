@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from rc_bullet.types import PlanResult, Pose, SkillOutcome, rotation_angle, slerp
+from rc_bullet.types import PlanResult, Pose, SkillOutcome, norm, rotation_angle, slerp
 from rc_bullet.vocab import SkillStatus
 
 if TYPE_CHECKING:
@@ -137,7 +137,7 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
     def move(b: Pose, speed: float, settle: int = cfg.settle_steps, path: bool = True) -> None:
         if path:
             a = ctl.goal
-            dist = float(np.linalg.norm(b.position - a.position))
+            dist = norm(b.position - a.position)
             turn = rotation_angle(a.rotation, b.rotation)
             n = max(1, math.ceil(max(dist / speed, turn / cfg.turn_rate) * task.control_hz))
             for pose in interpolate(a, b, (k / n for k in range(1, n + 1))):
@@ -147,7 +147,7 @@ def run_skill(task: Task, skill: Skill) -> SkillOutcome:
         for _ in range(settle):
             tcp = ctl.tcp_pose()
             if (
-                np.linalg.norm(tcp.position - b.position) <= cfg.position_tolerance
+                norm(tcp.position - b.position) <= cfg.position_tolerance
                 and rotation_angle(tcp.rotation, b.rotation) <= cfg.rotation_tolerance
             ):
                 break

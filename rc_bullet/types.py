@@ -24,9 +24,18 @@ def _vec(x: Any, n: int, name: str) -> np.ndarray:
     a = np.array(x, dtype=float).reshape(-1)  # a copy: never aliases its source
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} entries, got shape {np.shape(x)}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    values = a.tolist()
+    if not all(map(math.isfinite, values)):  # np.isfinite(a).all() costs three times more
+        raise ValueError(f"{name} must be finite, got {values}")
     return a
+
+
+def norm(v: np.ndarray) -> float:
+    """Euclidean norm of a 1-D float64 array: ``np.linalg.norm(v)`` to the bit (it computes
+    ``sqrt(v.dot(v))`` of the contiguous array too), without its Python-level dispatch."""
+    if not v.flags.c_contiguous:
+        v = v.ravel()  # a copy, as np.linalg.norm makes: the same summation
+    return math.sqrt(v.dot(v))
 
 
 # The conversions below run several times per control step, so they work on Python floats
@@ -36,7 +45,7 @@ def _vec(x: Any, n: int, name: str) -> np.ndarray:
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``(x, y, z, w)``."""
     q = np.asarray(q, dtype=float)
-    x, y, z, w = (q / np.linalg.norm(q)).tolist()
+    x, y, z, w = (q / norm(q)).tolist()
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -63,7 +72,7 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
         s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
         q = [(r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s]
     a = np.array(q)
-    a /= np.linalg.norm(a)
+    a /= norm(a)
     return -a if a[3] < 0 else a
 
 
@@ -103,7 +112,7 @@ def slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
     else:
         theta = math.acos(d)
         q = (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
-    return q / np.linalg.norm(q)
+    return q / norm(q)
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,13 +127,15 @@ class Pose:
 
     def __post_init__(self) -> None:
         q = _vec(self.quat, 4, "Pose.quat")
-        n = np.linalg.norm(q)
+        n = norm(q)
         if not 0.9 < n < 1.1:
             raise ValueError(f"Pose.quat must be a unit quaternion (x, y, z, w), got norm {n:.3f}")
         object.__setattr__(self, "position", _vec(self.position, 3, "Pose.position"))
         # renormalise only what is off: dividing a unit quaternion by its norm (1 +- 1 ulp)
         # flips last bits, and a JSON round trip of a Pose must be exact
-        object.__setattr__(self, "quat", q if abs(n - 1.0) < 1e-12 else q / n)
+        q = q if abs(n - 1.0) < 1e-12 else q / n
+        q.flags.writeable = False  # the cached rotation below must not go stale
+        object.__setattr__(self, "quat", q)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Pose):
@@ -145,7 +156,13 @@ class Pose:
 
     @property
     def rotation(self) -> np.ndarray:
-        return quat_to_matrix(self.quat)
+        """The 3 x 3 rotation matrix, computed on first use and kept (read-only)."""
+        r = self.__dict__.get("_rotation")
+        if r is None:
+            r = quat_to_matrix(self.quat)
+            r.flags.writeable = False
+            object.__setattr__(self, "_rotation", r)
+        return r
 
     def homogeneous(self) -> np.ndarray:
         t = np.eye(4)

@@ -62,3 +62,18 @@ def test_poses_from_the_model_do_not_alias_its_data():
     kept = first.position.copy()
     arm.tcp_pose(home + 0.2)
     assert np.array_equal(first.position, kept)
+
+
+def test_the_control_pass_and_forward_kinematics_place_the_tcp_alike():
+    # task_state (Jacobian pass) and tcp_pose (kinematics pass) each update the TCP frame
+    # alone; both must give its exact placement, whatever was evaluated before
+    arm = ArmModel()
+    rng = np.random.default_rng(3)
+    goal = arm.tcp_pose(np.array(arm.desc.home))
+    for _ in range(200):
+        q = rng.uniform(arm.lower, arm.upper)
+        arm.frame_pose(rng.uniform(arm.lower, arm.upper), arm.desc.gripper_links[1])
+        e_pos, _, jac, _ = arm.task_state(q, goal.position, goal.rotation)
+        tcp = arm.tcp_pose(q)
+        assert np.array_equal(e_pos, goal.position - tcp.position)
+        np.testing.assert_allclose(jac, arm.jacobian(q), atol=1e-12)  # another Pinocchio pass

@@ -12,7 +12,7 @@ from rc_bullet.sim import physics_state
 from rc_bullet.skills import PRIMITIVE_NAMES, Move, primitive_target, run_plan, run_skill
 from rc_bullet.snapshot import SnapshotError, max_state_difference
 from rc_bullet.tasks import TASK_CLASSES, make_task
-from rc_bullet.types import Pose
+from rc_bullet.types import Pose, norm, quat_to_matrix
 
 NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
 # unperturbed: no observation noise, and clutter standing clear of the box's path
@@ -240,6 +240,30 @@ def test_pose_list_round_trip_is_exact():
         p = Pose(rng.normal(size=3), q / np.linalg.norm(q))
         back = Pose.from_list(p.to_list())
         assert back == p and Pose.from_list(back.to_list()) == back
+
+
+def test_hot_path_norm_equals_numpy_to_the_bit():
+    # the detector, the skills and Pose use types.norm in place of np.linalg.norm: the same
+    # bits, so thresholds and the quaternion round trips see exactly the same numbers
+    rng = np.random.default_rng(1)
+    for n in (2, 3, 4, 6):
+        for _ in range(2000):
+            v = rng.normal(size=2 * n) * 10 ** rng.uniform(-6, 3)
+            for w in (v[:n], v[::2]):  # contiguous and strided
+                assert norm(w) == np.linalg.norm(w)
+
+
+def test_pose_rotation_is_computed_once_and_read_only():
+    rng = np.random.default_rng(2)
+    q = rng.normal(size=4)
+    p = Pose(rng.normal(size=3), q / np.linalg.norm(q))
+    r = p.rotation
+    assert p.rotation is r and np.array_equal(r, quat_to_matrix(p.quat))
+    with pytest.raises(ValueError):
+        r[0, 0] = 2.0  # a shared cache: writing to it would corrupt the pose
+    with pytest.raises(ValueError):
+        p.quat[3] = 0.0  # the cache follows the quaternion, so it is read-only too
+    assert (p @ p.inverse()).position == pytest.approx(np.zeros(3), abs=1e-12)
 
 
 def test_only_pick_reads_the_shelf_estimate():

@@ -20,7 +20,7 @@ import numpy as np
 from rc_bullet.scene import Bin
 from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Camera, Pose
+from rc_bullet.types import Camera, Pose, norm
 
 HOVER = 0.05  # m: GoToGrasp stops the TCP this far above the grasp point
 SAFE_Z = 0.20  # m: TCP height for carrying (the bread clears the bin walls)
@@ -46,7 +46,7 @@ class GoToGrasp:
 
     def achieved(self, task: PickPlaceTask) -> bool:
         hover = task.grasp_pose(HOVER).position
-        return bool(np.linalg.norm(task.controller.tcp_pose().position - hover) < 0.01)
+        return bool(norm(task.controller.tcp_pose().position - hover) < 0.01)
 
 
 class Pick:
@@ -160,7 +160,7 @@ class PickPlaceTask(Task):
         bread = self.target_pose().position
         if not self.in_target_bin(bread):
             return False
-        if np.linalg.norm(self.controller.tcp_pose().position - bread) < GOAL_CLEARANCE:
+        if norm(self.controller.tcp_pose().position - bread) < GOAL_CLEARANCE:
             return False
         return not any(o == "bread" for _, o, _, _ in self.world.contacts(self.world.robot))
 

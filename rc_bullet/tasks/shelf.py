@@ -41,7 +41,7 @@ import numpy as np
 from rc_bullet.scene import Shelf
 from rc_bullet.skills import Grip, Move, MoveBy, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Camera
+from rc_bullet.types import Camera, norm
 
 # TCP along +x, fingers along world y: the side grasp of the start posture
 SIDE_GRASP = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
@@ -156,7 +156,7 @@ class ShelfMove:
 
     def achieved(self, task: ShelfTask) -> bool:
         pre = task.place_tcp() - [PLACE_IN, 0.0, 0.0]
-        near = np.linalg.norm(task.controller.tcp_pose().position - pre) < 0.02
+        near = norm(task.controller.tcp_pose().position - pre) < 0.02
         return task.detector.held and bool(near)
 
 
@@ -257,7 +257,7 @@ class ShelfTask(Task):
     def goal_reached(self) -> bool:
         pose = self.target_pose()
         c = self.shelf_center()
-        if np.linalg.norm(pose.position[:2] - self.place_target()[:2]) > GOAL_RADIUS:
+        if norm(pose.position[:2] - self.place_target()[:2]) > GOAL_RADIUS:
             return False
         bottom = pose.position[2] - self.target_size[2] / 2
         if not -0.005 < bottom - c[2] < GOAL_HEIGHT:
@@ -265,7 +265,7 @@ class ShelfTask(Task):
         if pose.rotation[2, 2] < np.cos(GOAL_TILT):
             return False
         tcp = self.controller.tcp_pose().position
-        if np.linalg.norm(tcp - pose.position) < self.params.goal_retracted:
+        if norm(tcp - pose.position) < self.params.goal_retracted:
             return False
         if any(o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)):
             return False

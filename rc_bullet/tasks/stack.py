@@ -26,7 +26,7 @@ from rc_bullet.config import TaskConfig
 from rc_bullet.scene import BoxObject, SceneSpec, Table, validate
 from rc_bullet.skills import Grip, Move, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
-from rc_bullet.types import Camera, Pose
+from rc_bullet.types import Camera, Pose, norm
 
 BASE_SIZE_XY = (0.12, 0.12)  # m
 BOX_SIZE = (0.06, 0.06, 0.06)  # m: the box to stack, grasped across y (a narrower one slips out)
@@ -100,7 +100,7 @@ class StackMove:
 
     def achieved(self, task: StackTask) -> bool:
         tcp = task.controller.tcp_pose().position
-        over = np.linalg.norm(tcp[:2] - np.asarray(task.base.position[:2])) < 0.02
+        over = norm(tcp[:2] - np.asarray(task.base.position[:2])) < 0.02
         return task.detector.held and bool(over)
 
 
@@ -199,7 +199,7 @@ class StackTask(Task):
         if pose.rotation[2, 2] < math.cos(GOAL_TILT):
             return False
         tcp = self.controller.tcp_pose().position
-        if np.linalg.norm(tcp - pose.position) < GOAL_RETRACTED:
+        if norm(tcp - pose.position) < GOAL_RETRACTED:
             return False
         return not any(o == "box" for _, o, _, _ in self.world.contacts(self.world.robot))
 
