@@ -4,7 +4,9 @@
 1. Control steps/s through the wrapper + impedance controller vs raw ``stepSimulation`` of
    the same scene (free-space motion; goal >= 0.75), and where the loop's time goes: with
    the model evaluated at every physics step (the default) and once per control step
-   (``ImpedanceConfig.model_every = substeps``), with how far the two motions part.
+   (``ImpedanceConfig.model_every = substeps``), with how far the two motions part, and
+   the ratio a law costing nothing would reach in the same loop (the state read and the
+   torque write alone): the bound on any law evaluated in Python before each physics step.
 2. A reset into a recorded state of a different scene: pooled worlds + ``restoreState`` vs
    rebuilding the world (goal <= 10 ms median, bit-exact).
 3. IK solve time.
@@ -91,6 +93,9 @@ def bench_control(n_control: int, held_model: bool = False, block: int = 5) -> d
         "raw_us_per_physics_step": raw_us,
         # what is left: reading the joint state, sending the torques, the loop itself
         "io_us_per_physics_step": loop_s / steps * 1e6 - law_us - raw_us,
+        # the ratio a law costing nothing would reach in this loop: the bound on any law
+        # evaluated in Python before each physics step
+        "zero_cost_law_ratio": raw_s / (loop_s - spent[0]),
         "path": np.array(path),
     }
 
@@ -183,7 +188,8 @@ def main() -> None:
             f"vs {c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.75); "
             f"per physics step: physics {c['raw_us_per_physics_step']:.1f} us, law "
             f"{c['law_us_per_physics_step']:.1f} us, state read + torques "
-            f"{c['io_us_per_physics_step']:.1f} us"
+            f"{c['io_us_per_physics_step']:.1f} us; a law costing nothing would give "
+            f"{c['zero_cost_law_ratio']:.2f}"
         )
     print(
         f"  the two motions part by at most {res['control']['held']['max_tcp_gap_m'] * 1e3:.2f}"
