@@ -8,6 +8,8 @@ Failure types:
 
 - ``collision``: external wrist force above the threshold.
 - ``collision-slip``: a collision while the held object has turned in the hand.
+- ``slip``: the held object has turned in the hand, without a collision (only with
+  ``DetectorConfig.slip_alone``).
 - ``missed``: the gripper closed on nothing.
 - ``dropped``: a held object left the hand.
 - ``toppled``: the (unheld) target object tipped over.
@@ -144,9 +146,16 @@ class FailureDetector:
                     )
             return event("collision", f"wrist force {force:.1f} N > {self.force_threshold:.0f} N")
         if self.held and self._grasp is not None:
-            moved = norm(self.in_hand().position - self._grasp.position)
+            in_hand = self.in_hand()
+            moved = norm(in_hand.position - self._grasp.position)
             if moved > cfg.drop_distance:
                 return event("dropped", f"object {moved * 100:.1f} cm from its place in the hand")
+            if cfg.slip_alone:
+                turned = rotation_angle(in_hand.rotation, self._grasp.rotation)
+                if turned > cfg.slip_angle:
+                    return event(
+                        "slip", f"object turned {math.degrees(turned):.1f} deg, {force:.1f} N"
+                    )
         if closing and "missed" not in quiet and self.ctl.gripper_opening() < cfg.missed_opening:
             return event("missed", f"gripper closed to {self.ctl.gripper_opening() * 1000:.1f} mm")
         if not self.held:

@@ -24,7 +24,7 @@ MODES: tuple[Mode, ...] = typing.get_args(Mode)
 METHOD_MODES: dict[Method, Mode] = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
 
 FailureType = Literal[
-    "collision", "collision-slip", "missed", "dropped", "toppled", "clutter-toppled"
+    "collision", "collision-slip", "slip", "missed", "dropped", "toppled", "clutter-toppled"
 ]
 """What the failure detector reports (rc_bullet.detect)."""
 FAILURE_TYPES: tuple[FailureType, ...] = typing.get_args(FailureType)

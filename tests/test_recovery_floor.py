@@ -4,9 +4,10 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from rc_bullet.skills import PRIMITIVE_NAMES
-from rc_bullet.tasks import TASK_CLASSES
+from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import FailureEvent
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,3 +67,18 @@ def test_pps_pick_follows_the_primitives_and_is_counted():
     assert chosen["+x, +x, then PP's pick"] == {"Place": 1}
     assert "+x, then PP's pick" in policies and "+x, +x, then Place" in policies
     assert mod.scripted("shelf").keys() < policies.keys()  # only asked for, it is added
+
+
+def test_shelf_failures_are_split_by_where_the_push_came_only_when_asked():
+    kind_of = _floor_module().kind_of
+    edge = FailureEvent("collision", "Place", 90, "31 N", ("box", "shelf"))
+    assert kind_of(edge, (), 0.12) == "collision, >= 8 cm to go"
+    assert kind_of(edge, (), 0.05) == "collision, 2-8 cm to go"
+    assert kind_of(edge, (), -0.01) == "collision, < 2 cm to go"
+    assert kind_of(edge, ("shelf",), 0.0) == "collision, clutter, < 2 cm to go"
+    assert kind_of(edge) == "collision"
+
+
+def test_the_push_split_is_refused_off_the_shelf():
+    with make_task("pick-place") as task, pytest.raises(ValueError, match="shelf task"):
+        _floor_module().push_to_go(task)

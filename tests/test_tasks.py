@@ -114,6 +114,27 @@ def test_detector_reports_a_grasp_on_nothing_once():
         assert all(task.control_step() is None for _ in range(10))
 
 
+@pytest.mark.parametrize("slip_alone", [False, True])
+def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(slip_alone):
+    cfg = dataclasses.replace(
+        NOISE_FREE, detector=dataclasses.replace(NOISE_FREE.detector, slip_alone=slip_alone)
+    )
+    with make_task("shelf", cfg) as task:
+        task.reset(episode_rng(0, 0))
+        det = task.detector
+        task.controller.close_gripper()  # in free air: "missed" once the fingers have closed
+        # as if the target had been grasped 20 deg turned from how it sits in the hand now
+        now = det.in_hand()
+        turn = Pose([0.0, 0.0, 0.0], [np.sin(np.radians(10.0)), 0.0, 0.0, np.cos(np.radians(10.0))])
+        det.held, det._grasp = True, Pose(now.position, (now @ turn).quat)
+        first = next(e for e in (task.control_step() for _ in range(40)) if e is not None)
+        if slip_alone:
+            assert first.type == "slip" and first.control_step == 1, first
+            assert 19.0 < float(first.detail.split()[2]) < 21.0
+        else:
+            assert first.type == "missed", first
+
+
 @pytest.mark.parametrize("name", task_names())
 def test_clean_run_raises_no_failure(name):
     with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:

@@ -32,7 +32,7 @@ from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, StateValue, run_recovery
 from rc_bullet.evaluate import eval_rng, with_target_object
 from rc_bullet.lazy import Preconditions
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
-from rc_bullet.tasks import TASK_CLASSES, Task, make_task
+from rc_bullet.tasks import TASK_CLASSES, ShelfTask, Task, make_task
 from rc_bullet.types import FailureEvent
 
 OPEN = len(PRIMITIVE_NAMES) + GRIPPER_NAMES.index("open")
@@ -143,10 +143,30 @@ def scripted(
     return out
 
 
-def kind_of(failure: FailureEvent, clutter: tuple[str, ...] = ()) -> str:
-    """The failure's type, with ``, clutter`` when it touched one of the ``clutter`` bodies."""
-    touched = any(body in clutter for body in failure.contacts)
-    return f"{failure.type}, clutter" if touched else failure.type
+# where a shelf failure came along the push (m still to go to the place target, first match)
+PUSH_BINS = ((0.08, ">= 8 cm to go"), (0.02, "2-8 cm to go"), (-np.inf, "< 2 cm to go"))
+
+
+def kind_of(
+    failure: FailureEvent, clutter: tuple[str, ...] = (), to_go: float | None = None
+) -> str:
+    """The failure's type, with ``, clutter`` when it touched one of the ``clutter`` bodies,
+    and with where along Place's push it came when ``to_go`` (m) is given: how far the target's
+    centre still was from the place target along the approach."""
+    kind = failure.type
+    if any(body in clutter for body in failure.contacts):
+        kind += ", clutter"
+    if to_go is not None:
+        kind += ", " + next(label for edge, label in PUSH_BINS if to_go >= edge)
+    return kind
+
+
+def push_to_go(task: Task) -> float:
+    """Shelf tasks: how far (m, along the approach, world +x) the target's centre is short of
+    the place target (negative: past it)."""
+    if not isinstance(task, ShelfTask):
+        raise ValueError(f"--by-push needs a shelf task, not {task.name!r}")
+    return float(task.place_target()[0] - task.target_pose().position[0])
 
 
 def floor(
@@ -157,6 +177,7 @@ def floor(
     target_object: str | None = None,
     cfg: TaskConfig | None = None,
     pp_dataset: str | None = None,
+    by_push: bool = False,
 ) -> dict:
     """Run every scripted recovery from every failure of the evaluation episodes.
 
@@ -165,7 +186,10 @@ def floor(
     tasks' box for another object, as ``rc-bullet evaluate --object`` does. ``cfg`` is the
     task config (``rc-bullet evaluate --config``), the default without it. ``pp_dataset``: a
     failure dataset of the task whose trajectories PP's preconditions are fitted on (the
-    default :class:`LazyConfig`, seed 0), to add their pick after each sequence.
+    default :class:`LazyConfig`, seed 0), to add their pick after each sequence. ``by_push``
+    (shelf tasks) splits each failure type by how far the target still was from the place
+    target along the approach (:data:`PUSH_BINS`): a floor-edge strike early in the push,
+    or a failure near its end, where a fresh 15 cm Place overshoots.
     """
     pre, chosen = None, {}
     if pp_dataset is not None:
@@ -192,7 +216,11 @@ def floor(
                 continue
             if result.failure is None:
                 continue
-            kind = kind_of(result.failure, task.detector.clutter if by_contact else ())
+            kind = kind_of(
+                result.failure,
+                task.detector.clutter if by_contact else (),
+                push_to_go(task) if by_push else None,
+            )
             failures[kind] += 1
             snap = task.save()
             noise_seed = int(rng.integers(2**63))
@@ -242,9 +270,21 @@ def main() -> None:
     p.add_argument("--object", default=None, help="shelf tasks: box, can or bottle")
     p.add_argument("--config", default=None, help="YAML file of TaskConfig keys")
     p.add_argument("--pp", default=None, metavar="DATASET", help="add PP's pick (a dataset)")
+    p.add_argument(
+        "--by-push", action="store_true", help="shelf tasks: split failures by where in the push"
+    )
     args = p.parse_args()
     cfg = load_yaml(TaskConfig, args.config) if args.config else None
-    res = floor(args.task, args.episodes, args.seed, args.by_contact, args.object, cfg, args.pp)
+    res = floor(
+        args.task,
+        args.episodes,
+        args.seed,
+        args.by_contact,
+        args.object,
+        cfg,
+        args.pp,
+        args.by_push,
+    )
     print(markdown(res) if args.markdown else json.dumps(res))
 
 
