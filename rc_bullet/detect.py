@@ -94,7 +94,13 @@ class FailureDetector:
         nothing is held (the authors' "slip" observation)."""
         if not self.held or self._grasp is None:
             return -1.0
-        return rotation_angle(self.in_hand().rotation, self._grasp.rotation)
+        return self._turned(self.in_hand())
+
+    def _turned(self, in_hand: Pose) -> float:
+        """How far (rad) ``in_hand``, the target's pose in the TCP frame now, has turned from
+        where it sat at the grasp (only while something is held)."""
+        assert self._grasp is not None
+        return rotation_angle(in_hand.rotation, self._grasp.rotation)
 
     def _lasting(self) -> set[str]:
         """Lasting failure conditions that hold now (a collision is an event, not one)."""
@@ -138,7 +144,7 @@ class FailureDetector:
         force = norm(self.wrist_force())
         if force > self.force_threshold:
             if self.held and self._grasp is not None:
-                turned = rotation_angle(self.in_hand().rotation, self._grasp.rotation)
+                turned = self._turned(self.in_hand())
                 if turned > cfg.slip_angle:
                     return event(
                         "collision-slip",
@@ -151,7 +157,7 @@ class FailureDetector:
             if moved > cfg.drop_distance:
                 return event("dropped", f"object {moved * 100:.1f} cm from its place in the hand")
             if cfg.slip_alone:
-                turned = rotation_angle(in_hand.rotation, self._grasp.rotation)
+                turned = self._turned(in_hand)
                 if turned > cfg.slip_angle:
                     return event(
                         "slip", f"object turned {math.degrees(turned):.1f} deg, {force:.1f} N"
