@@ -385,9 +385,10 @@ class DetectorConfig:
     turned this much in the hand is a collision-slip. ``topple_angle`` (rad): a clutter object
     tilted this much is toppled; ``fall_angle`` (rad): an unheld target tilted this much fell.
     ``slip_alone``: a held object turned more than ``slip_angle`` in the hand is a failure
-    ("slip") even below the force threshold: the authors' slip monitor, which their shelf runs
-    leave off (opt-in; a round object turns over the shelf floor's edge before the force
-    builds, docs/results "Table II").
+    ("slip") even below the force threshold: the authors' slip monitor and the paper's "slip"
+    among the detector's conditions. ``None`` takes the task's default: on for the shelf
+    tasks (from their version 3: a round object turns over the shelf floor's edge before the
+    force builds, docs/results "Table II"), off for pick-place.
     """
 
     force_threshold: float | None = None
@@ -396,7 +397,7 @@ class DetectorConfig:
     slip_angle: float = math.radians(10.0)
     topple_angle: float = math.radians(20.0)
     fall_angle: float = math.radians(45.0)
-    slip_alone: bool = False
+    slip_alone: bool | None = None
 
     def __post_init__(self) -> None:
         _positive(self, "missed_opening", "drop_distance", "slip_angle", "topple_angle")

@@ -57,6 +57,7 @@ class Task:
     layout: ClassVar[Layout]
     skill_names: ClassVar[tuple[str, ...]]
     default_force_threshold: ClassVar[float]
+    default_slip_alone: ClassVar[bool] = False  # DetectorConfig.slip_alone's default
     default_noise_std: ClassVar[tuple[float, float, float]] = (0.0, 0.0, 0.0)
     default_yaw_noise_std: ClassVar[float] = 0.0
     start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
@@ -69,7 +70,9 @@ class Task:
         cfg = cfg or TaskConfig()
         threshold = cfg.detector.force_threshold
         threshold = self.default_force_threshold if threshold is None else threshold
-        det = dataclasses.replace(cfg.detector, force_threshold=threshold)
+        slip = cfg.detector.slip_alone
+        slip = self.default_slip_alone if slip is None else slip
+        det = dataclasses.replace(cfg.detector, force_threshold=threshold, slip_alone=slip)
         noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
         yaw = cfg.obs_yaw_noise_std
         yaw = self.default_yaw_noise_std if yaw is None else yaw

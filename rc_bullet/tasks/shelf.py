@@ -199,12 +199,14 @@ class ShelfTask(Task):
     """
 
     name = "shelf"
-    # 2: Place's compliant step-goal push (version 1: a stiff push along a path)
-    version = 2
+    # 3: the slip monitor on by default; 2: Place's compliant step-goal push (version 1: a
+    # stiff push along a path)
+    version = 3
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     Params = ShelfParams
     default_force_threshold = 30.0
+    default_slip_alone = True
     default_noise_std = (0.01, 0.0, 0.02)
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
     # stay on this branch, clear of the straight-wrist singularity q5 = 0
