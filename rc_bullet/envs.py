@@ -261,7 +261,7 @@ class RecoveryEnv(gym.Env):
     own few scenes built instead of rebuilding one at almost every reset.
 
     ## Version History
-    - v3 (shelf tasks only): the slip monitor is on (``DetectorConfig.slip_alone``): a held
+    - v3 (the shelf only; the cluttered shelf stays v2): the slip monitor is on (``DetectorConfig.slip_alone``): a held
       object turned more than 10 deg in the hand ends the nominal plan as a "slip" failure even
       below the 30 N force threshold, as the paper's detector lists slip among its conditions.
     - v2 (shelf tasks only; pick-place stays v1): Place pushes as the authors' OSC phase does,

@@ -114,12 +114,23 @@ def test_detector_reports_a_grasp_on_nothing_once():
         assert all(task.control_step() is None for _ in range(10))
 
 
-@pytest.mark.parametrize("slip_alone", [False, True])
-def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(slip_alone):
+# None: the task's default, the monitor on for the shelf (v3), off for the cluttered shelf (v2)
+@pytest.mark.parametrize(
+    "name, slip_alone, fires",
+    [
+        ("shelf", False, False),
+        ("shelf", True, True),
+        ("shelf", None, True),
+        ("cluttered-shelf", None, False),
+        ("cluttered-shelf", True, True),
+    ],
+)
+def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(name, slip_alone, fires):
     cfg = dataclasses.replace(
         NOISE_FREE, detector=dataclasses.replace(NOISE_FREE.detector, slip_alone=slip_alone)
     )
-    with make_task("shelf", cfg) as task:
+    with make_task(name, cfg) as task:
+        assert task.cfg.detector.slip_alone is fires  # resolved, as runs record it
         task.reset(episode_rng(0, 0))
         det = task.detector
         task.controller.close_gripper()  # in free air: "missed" once the fingers have closed
@@ -128,7 +139,7 @@ def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(slip_alone):
         turn = Pose([0.0, 0.0, 0.0], [np.sin(np.radians(10.0)), 0.0, 0.0, np.cos(np.radians(10.0))])
         det.held, det._grasp = True, Pose(now.position, (now @ turn).quat)
         first = next(e for e in (task.control_step() for _ in range(40)) if e is not None)
-        if slip_alone:
+        if fires:
             assert first.type == "slip" and first.control_step == 1, first
             assert 19.0 < float(first.detail.split()[2]) < 21.0
         else:

@@ -93,13 +93,18 @@ class ShelfParams:
     ``observe_contact`` adds to the observation what the authors' shelf observation has and
     ours lacks: the target's turn in the hand since the grasp (rad, -1 when not held; their
     "slip") and the external wrist force (3, N, world frame; their collision flag and contact
-    direction come from the wrist's F/T signal)."""
+    direction come from the wrist's F/T signal).
+    ``observe_opening`` (default on): the finger opening in the observation. Off, the policy
+    cannot read the held object's width, which a box-trained policy takes for "not holding"
+    on a wider can or bottle (docs/results "Table II"); the paper's shelf observation has
+    no robot state at all."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
     goal_retracted: float = GOAL_RETRACTED
     goal_clearance: float | None = None
     observe_contact: bool = False
+    observe_opening: bool = True
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -193,7 +198,8 @@ class ShelfTask(Task):
     """Shelf: one box on the table, into the shelf (paper's nominal success: 51 %).
 
     Observation (float64, in order): TCP position (3, m), TCP rotation (6, first two columns),
-    finger opening (1, m), the target's observed position (3, m, noisy), the shelf's floor centre
+    finger opening (1, m; not with ``params.observe_opening: false``), the target's observed
+    position (3, m, noisy), the shelf's floor centre
     (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
     target's position is observed exactly.
     """
@@ -215,8 +221,9 @@ class ShelfTask(Task):
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
+        robot = ROBOT_FIELDS if self.params.observe_opening else ROBOT_FIELDS[:-1]
         return (
-            *ROBOT_FIELDS,
+            *robot,
             ("target_position_observed", 3, "m, world frame, noisy"),
             ("shelf_floor_center", 3, "m, world frame"),
             ("shelf_height", 1, "m"),
@@ -275,8 +282,9 @@ class ShelfTask(Task):
         return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
 
     def _observe(self) -> list[np.ndarray | float]:
+        robot = self.robot_observation()
         out: list[np.ndarray | float] = [
-            *self.robot_observation(),
+            *(robot if self.params.observe_opening else robot[:-1]),
             self.observed_target_position(),
             self.shelf_center(),
             self.shelf.interior[2],
@@ -295,6 +303,10 @@ class ClutteredShelfTask(ShelfTask):
 
     name = "cluttered-shelf"
     layout = "cluttered-shelf"
+    # still version 2: the slip monitor stays off here until this task's protocol is rerun
+    # with it (docs/results/README.md); detector: {slip_alone: true} turns it on
+    version = 2
+    default_slip_alone = False
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
