@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -439,6 +440,38 @@ def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
     assert err[-1].endswith("unknown object 'mug'; known objects: box, can, bottle")
     with pytest.raises(ValueError, match="shelf tasks"):
         evaluate("pick-place", [], 1, seed=0, target_object="can")
+
+
+def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(
+    datasets, tmp_path
+):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "obs_cues", Path(__file__).resolve().parents[1] / "tools" / "obs_cues.py"
+    )
+    cues = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cues)
+    run = tmp_path / "rc"
+    train(tiny(datasets, "rc"), run, progress=False)
+    ref_rows, names, slices = cues.failure_observations(str(run), 8, 2, "box")
+    rows, _, _ = cues.failure_observations(str(run), 8, 2, "can")
+    assert ref_rows and rows and names[-1] == "option:Place"
+    opening = slices["gripper_opening"]
+    # the can is held wider than the box: the cue the tool is for
+    assert min(o[opening][0] for _, o in rows if o[opening][0] > 0.025) > max(
+        o[opening][0] for _, o in ref_rows
+    )
+    res = cues.cues(str(run), "can", ["gripper_opening", "actions"], episodes=8, seed=2)
+    box = np.median([o[opening] for _, o in ref_rows])
+    assert res["medians"]["gripper_opening"]["box"] == [round(float(box), 4)]
+    counts = {k: sum(sum(v.values()) for v in table.values()) for k, table in res["can"].items()}
+    assert set(counts) == {"as is", "gripper_opening := box's", "actions := box's",
+                           "all of them := box's"}  # fmt: skip
+    assert set(counts.values()) == {len(rows)}
+    assert sum(sum(v.values()) for v in res["box"].values()) == len(ref_rows)
+    with pytest.raises(ValueError, match="unknown observation field"):
+        cues.cues(str(run), "can", ["finger_width"], episodes=8, seed=2)
 
 
 def test_evaluate_under_config_overrides(datasets, tmp_path, capsys):
