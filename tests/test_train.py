@@ -442,9 +442,7 @@ def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
         evaluate("pick-place", [], 1, seed=0, target_object="can")
 
 
-def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(
-    datasets, tmp_path
-):
+def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(datasets, tmp_path):
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
