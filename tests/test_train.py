@@ -452,8 +452,9 @@ def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(
     spec.loader.exec_module(cues)
     run = tmp_path / "rc"
     train(tiny(datasets, "rc"), run, progress=False)
-    ref_rows, names, slices = cues.failure_observations(str(run), 8, 2, "box")
-    rows, _, _ = cues.failure_observations(str(run), 8, 2, "can")
+    policy = load_policy(run)
+    ref_rows, names, slices = cues.failure_observations(policy, 8, 2, "box")
+    rows, _, _ = cues.failure_observations(policy, 8, 2, "can")
     assert ref_rows and rows and names[-1] == "option:Place"
     opening = slices["gripper_opening"]
     # the can is held wider than the box: the cue the tool is for

@@ -25,8 +25,8 @@ from collections import Counter
 import numpy as np
 
 from rc_bullet.envs import RecoveryMDP
-from rc_bullet.evaluate import eval_rng, load_policy, task_config_of, with_target_object
-from rc_bullet.skills import run_plan
+from rc_bullet.evaluate import Policy, eval_rng, load_policy, task_config_of, with_target_object
+from rc_bullet.prefixes import simulate_prefixes
 from rc_bullet.tasks import make_task
 
 
@@ -40,27 +40,25 @@ def field_slices(fields: tuple[tuple[str, int, str], ...]) -> dict[str, slice]:
 
 
 def failure_observations(
-    run: str, episodes: int, seed: int, target_object: str | None
+    policy: Policy, episodes: int, seed: int, target_object: str | None
 ) -> tuple[list[tuple[str, np.ndarray]], tuple[str, ...], dict[str, slice]]:
     """(failure type, observation at the recovery's start) of every failed episode, the
     policy's action names and the observation's field slices."""
-    policy = load_policy(run)
     cfg = task_config_of(policy)
     if target_object is not None:
         cfg = with_target_object(policy.cfg.task, cfg, target_object)
     rows = []
     with make_task(policy.cfg.task, cfg) as task:
-        for i in range(episodes):
-            rng = eval_rng(seed, i)
-            task.reset(rng)
-            result = run_plan(task)
-            if result.success or result.failure is None:
+        names = RecoveryMDP(task, policy.cfg.env, policy.mode).action_names
+        for _, outcome, noise_seed in simulate_prefixes(
+            task, episodes, lambda i: eval_rng(seed, i)
+        ):
+            if noise_seed is None:  # a success, or a plan that ended with no detected failure
                 continue
-            task.begin_recovery(np.random.default_rng(int(rng.integers(2**63))))
+            task.begin_recovery(np.random.default_rng(noise_seed))
             mdp = RecoveryMDP(task, policy.cfg.env, policy.mode)
             mdp.start()
-            rows.append((result.failure.type, mdp.observation()))
-        names = RecoveryMDP(task, policy.cfg.env, policy.mode).action_names
+            rows.append((outcome, mdp.observation()))
         slices = field_slices(task.obs_fields)
     return rows, names, slices
 
@@ -84,11 +82,11 @@ def cues(
             table.setdefault(kind, Counter())[names[a]] += 1
         return {k: dict(c.most_common()) for k, c in sorted(table.items())}
 
-    ref_rows, names, slices = failure_observations(run, episodes, seed, reference)
+    ref_rows, names, slices = failure_observations(policy, episodes, seed, reference)
     unknown = [f for f in fields if f not in slices]
     if unknown:
         raise ValueError(f"unknown observation field(s) {unknown}; the fields are {list(slices)}")
-    rows, _, _ = failure_observations(run, episodes, seed, target_object)
+    rows, _, _ = failure_observations(policy, episodes, seed, target_object)
     ref = np.array([o for _, o in ref_rows])
     medians = {f: np.median(ref[:, slices[f]], axis=0) for f in fields}
 
