@@ -114,15 +114,15 @@ def test_detector_reports_a_grasp_on_nothing_once():
         assert all(task.control_step() is None for _ in range(10))
 
 
-# None: the task's default, the monitor on for the shelf (v3), off for the cluttered shelf (v2)
+# None: the task's default, the monitor on for the shelf tasks (v3), off for pick-place
 @pytest.mark.parametrize(
     "name, slip_alone, fires",
     [
         ("shelf", False, False),
         ("shelf", True, True),
         ("shelf", None, True),
-        ("cluttered-shelf", None, False),
-        ("cluttered-shelf", True, True),
+        ("cluttered-shelf", None, True),
+        ("cluttered-shelf", False, False),
     ],
 )
 def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(name, slip_alone, fires):

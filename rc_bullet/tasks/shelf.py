@@ -303,10 +303,8 @@ class ClutteredShelfTask(ShelfTask):
 
     name = "cluttered-shelf"
     layout = "cluttered-shelf"
-    # still version 2: the slip monitor stays off here until this task's protocol is rerun
-    # with it (docs/results/README.md); detector: {slip_alone: true} turns it on
-    version = 2
-    default_slip_alone = False
+    # 3: the slip monitor on by default, as on the shelf (2: off)
+    version = 3
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
