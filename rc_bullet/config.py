@@ -387,8 +387,8 @@ class DetectorConfig:
     ``slip_alone``: a held object turned more than ``slip_angle`` in the hand is a failure
     ("slip") even below the force threshold: the authors' slip monitor and the paper's "slip"
     among the detector's conditions. ``None`` takes the task's default: on for the shelf
-    (from its version 3: a round object turns over the shelf floor's edge before the force
-    builds, docs/results "Table II"), off for pick-place and (still) the cluttered shelf.
+    tasks (from their version 3: a round object turns over the shelf floor's edge before the
+    force builds, docs/results "Table II"), off for pick-place and the stack.
     """
 
     force_threshold: float | None = None

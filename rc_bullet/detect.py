@@ -9,7 +9,7 @@ Failure types:
 - ``collision``: external wrist force above the threshold.
 - ``collision-slip``: a collision while the held object has turned in the hand.
 - ``slip``: the held object has turned in the hand, without a collision (only with
-  ``DetectorConfig.slip_alone``: on for the shelf, off for the others).
+  ``DetectorConfig.slip_alone``: on for the shelf tasks, off for the others).
 - ``missed``: the gripper closed on nothing.
 - ``dropped``: a held object left the hand.
 - ``toppled``: the (unheld) target object tipped over.

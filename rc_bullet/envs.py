@@ -261,10 +261,10 @@ class RecoveryEnv(gym.Env):
     own few scenes built instead of rebuilding one at almost every reset.
 
     ## Version History
-    - v3 (the shelf only; the cluttered shelf stays v2): the slip monitor is on
-      (``DetectorConfig.slip_alone``): a held object turned more than 10 deg in the hand ends
-      the nominal plan as a "slip" failure even below the 30 N force threshold, as the
-      paper's detector lists slip among its conditions.
+    - v3 (shelf tasks only; the cluttered shelf's v3 came one release after the shelf's):
+      the slip monitor is on (``DetectorConfig.slip_alone``): a held object turned more than
+      10 deg in the hand ends the nominal plan as a "slip" failure even below the 30 N force
+      threshold, as the paper's detector lists slip among its conditions.
     - v2 (shelf tasks only; pick-place stays v1): Place pushes as the authors' OSC phase does,
       compliant along the approach (300 N/m) towards a goal set 15 cm ahead at once, so it
       presses with the distance left; its later phases start from where the hand stopped.

@@ -461,3 +461,21 @@ def test_version_1_push_is_stiff_throughout():
         task.observers.append(lambda t: seen.add(tuple(t.controller.position_stiffness)))
         assert run_plan(task).success
         assert seen == {stiff}
+
+
+@pytest.mark.parametrize("pose, opening", [(True, False), (False, True), (False, False)])
+def test_shelf_observation_drops_the_robot_fields_asked(pose, opening):
+    cfg = TaskConfig(params={"observe_pose": pose, "observe_opening": opening})
+    with make_task("shelf", cfg) as task, make_task("shelf") as plain:
+        names = [n for n, _, _ in task.obs_fields]
+        assert ("tcp_position" in names, "tcp_rotation" in names) == (pose, pose)
+        assert ("gripper_opening" in names) is opening
+        obs, full = task.reset(episode_rng(0, 0)), plain.reset(episode_rng(0, 0))
+        assert obs.shape == (task.obs_size,) == (sum(n for _, n, _ in task.obs_fields),)
+        # the kept fields are the full observation's, in its order
+        start, keep = 0, []
+        for name, n, _ in plain.obs_fields:
+            if name in names:
+                keep += range(start, start + n)
+            start += n
+        np.testing.assert_array_equal(obs, full[keep])

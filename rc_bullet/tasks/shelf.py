@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal, get_args
+from collections.abc import Sequence
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -96,8 +97,11 @@ class ShelfParams:
     direction come from the wrist's F/T signal).
     ``observe_opening`` (default on): the finger opening in the observation. Off, the policy
     cannot read the held object's width, which a box-trained policy takes for "not holding"
-    on a wider can or bottle (docs/results "Table II"); the paper's shelf observation has
-    no robot state at all."""
+    on a wider can or bottle (docs/results "Table II").
+    ``observe_pose`` (default on): the TCP's position and rotation in the observation. The
+    paper's shelf observation has no robot state at all (the noisy target position and the
+    actions taken): ``observe_pose: false`` with ``observe_opening: false`` is that one
+    (plus the shelf's floor centre and height)."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
@@ -105,6 +109,7 @@ class ShelfParams:
     goal_clearance: float | None = None
     observe_contact: bool = False
     observe_opening: bool = True
+    observe_pose: bool = True
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -197,8 +202,9 @@ class ShelfPlace:
 class ShelfTask(Task):
     """Shelf: one box on the table, into the shelf (paper's nominal success: 51 %).
 
-    Observation (float64, in order): TCP position (3, m), TCP rotation (6, first two columns),
-    finger opening (1, m; not with ``params.observe_opening: false``), the target's observed
+    Observation (float64, in order): TCP position (3, m) and rotation (6, first two columns;
+    not with ``params.observe_pose: false``), finger opening (1, m; not with
+    ``params.observe_opening: false``), the target's observed
     position (3, m, noisy), the shelf's floor centre
     (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
     target's position is observed exactly.
@@ -221,15 +227,20 @@ class ShelfTask(Task):
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
-        robot = ROBOT_FIELDS if self.params.observe_opening else ROBOT_FIELDS[:-1]
         return (
-            *robot,
+            *self._robot_kept(ROBOT_FIELDS),
             ("target_position_observed", 3, "m, world frame, noisy"),
             ("shelf_floor_center", 3, "m, world frame"),
             ("shelf_height", 1, "m"),
             ("actions", 1, "count"),
             *(CONTACT_FIELDS if self.params.observe_contact else ()),
         )
+
+    def _robot_kept(self, robot: Sequence[Any]) -> list[Any]:
+        """The parts of the robot's observation (TCP position, rotation, finger opening; their
+        fields or values) that ``params.observe_pose`` and ``observe_opening`` keep."""
+        p = self.params
+        return [*(robot[:2] if p.observe_pose else ()), *(robot[2:] if p.observe_opening else ())]
 
     def plan(self) -> list[Skill]:
         return [ShelfPick(), ShelfMove(), ShelfPlace()]
@@ -282,9 +293,8 @@ class ShelfTask(Task):
         return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
 
     def _observe(self) -> list[np.ndarray | float]:
-        robot = self.robot_observation()
         out: list[np.ndarray | float] = [
-            *(robot if self.params.observe_opening else robot[:-1]),
+            *self._robot_kept(self.robot_observation()),
             self.observed_target_position(),
             self.shelf_center(),
             self.shelf.interior[2],
