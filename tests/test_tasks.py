@@ -123,6 +123,8 @@ def test_detector_reports_a_grasp_on_nothing_once():
         ("shelf", None, True),
         ("cluttered-shelf", None, True),
         ("cluttered-shelf", False, False),
+        ("pick-place", None, False),
+        ("pick-place", True, True),
     ],
 )
 def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(name, slip_alone, fires):
