@@ -481,3 +481,24 @@ def test_shelf_observation_drops_the_robot_fields_asked(pose, opening):
                 keep += range(start, start + n)
             start += n
         np.testing.assert_array_equal(obs, full[keep])
+
+
+@pytest.mark.parametrize("shape", ["box", "can"])
+def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
+    # observe_relative: the same layout, the TCP, opening and target less the nominal model's
+    # place TCP, held half-width and place target for the object in the scene
+    scene = dataclasses.replace(TaskConfig().scene, target_shape=shape)
+    cfg = TaskConfig(scene=scene, params={"observe_relative": True})
+    with make_task("shelf", cfg) as task, make_task("shelf", TaskConfig(scene=scene)) as plain:
+        obs, full = task.reset(episode_rng(0, 3)), plain.reset(episode_rng(0, 3))
+        assert [n for _, n, _ in task.obs_fields] == [n for _, n, _ in plain.obs_fields]
+        names = [n for n, _, _ in task.obs_fields]
+        assert names[:3] == ["tcp_from_place", "tcp_rotation", "opening_over_hold"]
+        assert "target_position_observed" not in names and "target_from_place" in names
+        offset = np.zeros(task.obs_size)
+        offset[:3] = task.place_tcp()
+        offset[9] = task.target_size[1] / 2
+        offset[10:13] = task.place_target()
+        np.testing.assert_allclose(obs, full - offset, rtol=0, atol=1e-12)
+        # a held object sits in the jaws at its half-width: a can reads like the box
+        assert abs(task.target_size[1] / 2 - (0.02 if shape == "box" else 0.03)) < 0.006

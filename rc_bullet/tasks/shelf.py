@@ -71,6 +71,19 @@ PushGoal = Literal["path", "step"]
 PUSH_GOALS = get_args(PushGoal)
 
 
+TARGET_FIELD: ObsField = ("target_position_observed", 3, "m, world frame, noisy")
+# ``observe_relative``: the robot's fields and the target's as the nominal model sees them
+RELATIVE_ROBOT_FIELDS: tuple[ObsField, ...] = (
+    ("tcp_from_place", 3, "m, world axes: the TCP less the plan's place TCP for this object"),
+    ROBOT_FIELDS[1],
+    ("opening_over_hold", 1, "m per finger, less the held object's half-width"),
+)
+RELATIVE_TARGET_FIELD: ObsField = (
+    "target_from_place",
+    3,
+    "m, world axes, noisy: the observed target less the place target",
+)
+
 CONTACT_FIELDS: tuple[ObsField, ...] = (
     ("target_slip", 1, "rad, the target's turn in the hand since the grasp; -1 if not held"),
     ("wrist_force", 3, "N, world frame, external force at the wrist"),
@@ -101,7 +114,14 @@ class ShelfParams:
     ``observe_pose`` (default on): the TCP's position and rotation in the observation. The
     paper's shelf observation has no robot state at all (the noisy target position and the
     actions taken): ``observe_pose: false`` with ``observe_opening: false`` is that one
-    (plus the shelf's floor centre and height)."""
+    (plus the shelf's floor centre and height).
+    ``observe_relative`` (default off): the TCP's position, the finger opening and the
+    target's observed position as the nominal model sees them for the object it holds: less
+    the plan's place TCP (:meth:`ShelfTask.place_tcp`), less the object's half-width across
+    the jaws, less the place target. For one object this is the same information (each offset
+    is a function of the shelf's pose and the object's model); across objects it lines up
+    the failure states a box-trained policy meets with a can's or a bottle's
+    (docs/results "Table II")."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
@@ -110,6 +130,7 @@ class ShelfParams:
     observe_contact: bool = False
     observe_opening: bool = True
     observe_pose: bool = True
+    observe_relative: bool = False
 
     def __post_init__(self) -> None:
         k = self.push_stiffness
@@ -207,7 +228,9 @@ class ShelfTask(Task):
     ``params.observe_opening: false``), the target's observed
     position (3, m, noisy), the shelf's floor centre
     (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
-    target's position is observed exactly.
+    target's position is observed exactly. With ``params.observe_relative`` the TCP position,
+    the opening and the target's position are less the plan's place TCP, the held object's
+    half-width and the place target (same sizes, other names).
     """
 
     name = "shelf"
@@ -227,9 +250,10 @@ class ShelfTask(Task):
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
+        relative = self.params.observe_relative
         return (
-            *self._robot_kept(ROBOT_FIELDS),
-            ("target_position_observed", 3, "m, world frame, noisy"),
+            *self._robot_kept(RELATIVE_ROBOT_FIELDS if relative else ROBOT_FIELDS),
+            RELATIVE_TARGET_FIELD if relative else TARGET_FIELD,
             ("shelf_floor_center", 3, "m, world frame"),
             ("shelf_height", 1, "m"),
             ("actions", 1, "count"),
@@ -293,9 +317,14 @@ class ShelfTask(Task):
         return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
 
     def _observe(self) -> list[np.ndarray | float]:
+        robot, target = self.robot_observation(), self.observed_target_position()
+        if self.params.observe_relative:
+            robot[0] = robot[0] - self.place_tcp()
+            robot[2] = robot[2] - self.target_size[1] / 2
+            target = target - self.place_target()
         out: list[np.ndarray | float] = [
-            *self._robot_kept(self.robot_observation()),
-            self.observed_target_position(),
+            *self._robot_kept(robot),
+            target,
             self.shelf_center(),
             self.shelf.interior[2],
             self.actions,
