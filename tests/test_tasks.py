@@ -500,5 +500,20 @@ def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
         offset[9] = task.target_size[1] / 2
         offset[10:13] = task.place_target()
         np.testing.assert_allclose(obs, full - offset, rtol=0, atol=1e-12)
-        # a held object sits in the jaws at its half-width: a can reads like the box
-        assert abs(task.target_size[1] / 2 - (0.02 if shape == "box" else 0.03)) < 0.006
+
+
+@pytest.mark.parametrize("shape", ["box", "can"])
+def test_shelf_relative_opening_reads_zero_when_held(shape):
+    # the nominal grasp holds the object at its model's half-width, so a held can reads like
+    # a held box (3.0-3.5 against 2.0 cm as measured); an open hand reads wider on the box
+    # (a can's 6-7 cm nearly fills the 68 mm stroke, so it reads about 0 open or held)
+    scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
+    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params={"observe_relative": True})
+    with make_task("shelf", cfg) as task:
+        names = [n for n, _, _ in task.obs_fields]
+        at = sum(n for _, n, _ in task.obs_fields[: names.index("opening_over_hold")])
+        open_hand = task.reset(episode_rng(0, 3))[at]
+        assert open_hand > 0.01 if shape == "box" else abs(open_hand) < 0.006
+        assert run_skill(task, task.plan()[0]).status != "failed"
+        assert task.detector.held
+        assert abs(task.observation()[at]) < 0.002
