@@ -517,3 +517,30 @@ def test_shelf_relative_opening_reads_zero_when_held(shape):
         assert run_skill(task, task.plan()[0]).status != "failed"
         assert task.detector.held
         assert abs(task.observation()[at]) < 0.002
+
+
+@pytest.mark.parametrize("shape", ["box", "can", "bottle"])
+def test_shelf_opening_tolerance_reads_held_as_zero_and_open_beyond(shape):
+    # a 3 mm dead band: a held object of any model width reads exactly 0; the open hand on
+    # the 4 cm box reads its 14 mm of slack less the band
+    scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
+    params = {"observe_relative": True, "opening_tolerance": 0.003}
+    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params=params)
+    with make_task("shelf", cfg) as task:
+        names = [n for n, _, _ in task.obs_fields]
+        at = sum(n for _, n, _ in task.obs_fields[: names.index("opening_over_hold")])
+        open_hand = task.reset(episode_rng(0, 3))[at]
+        slack = task.controller.gripper_opening() - task.target_size[1] / 2
+        assert open_hand == pytest.approx(np.sign(slack) * max(abs(slack) - 0.003, 0.0))
+        if shape == "box":
+            assert open_hand > 0.007
+        assert run_skill(task, task.plan()[0]).status != "failed"
+        assert task.detector.held
+        assert task.observation()[at] == 0.0
+
+
+def test_shelf_opening_tolerance_is_checked():
+    with pytest.raises(ValueError, match="needs observe_relative"):
+        make_task("shelf", TaskConfig(params={"opening_tolerance": 0.003}))
+    with pytest.raises(ValueError, match="opening_tolerance must be"):
+        make_task("shelf", TaskConfig(params={"observe_relative": True, "opening_tolerance": -1}))

@@ -121,7 +121,13 @@ class ShelfParams:
     the jaws, less the place target. For one object this is the same information (each offset
     is a function of the shelf's pose and the object's model); across objects it lines up
     the failure states a box-trained policy meets with a can's or a bottle's
-    (docs/results "Table II")."""
+    (docs/results "Table II").
+    ``opening_tolerance`` (m per finger, default 0; needs ``observe_relative``): a dead band
+    on ``opening_over_hold``: an opening within this much of the held half-width reads 0,
+    one beyond it reads the excess. An object's width is known only to a few mm (and a can
+    or bottle fills the stroke), while a dropped object closes the fingers by centimetres:
+    the band keeps "held or not" and drops the object's exact width, which a box-trained
+    policy otherwise reads as a different state (docs/results "Table II")."""
 
     push_stiffness: float | None = 300.0
     push_goal: PushGoal = "step"
@@ -131,8 +137,17 @@ class ShelfParams:
     observe_opening: bool = True
     observe_pose: bool = True
     observe_relative: bool = False
+    opening_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
+        tol = self.opening_tolerance
+        if not (math.isfinite(tol) and tol >= 0):
+            raise ValueError(f"opening_tolerance must be a finite width >= 0 m, got {tol}")
+        if tol > 0 and not self.observe_relative:
+            raise ValueError(
+                "opening_tolerance needs observe_relative: true (it bands the "
+                "opening less the held half-width)"
+            )
         k = self.push_stiffness
         if k is not None and not (math.isfinite(k) and k > 0):
             raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
@@ -320,7 +335,9 @@ class ShelfTask(Task):
         robot, target = self.robot_observation(), self.observed_target_position()
         if self.params.observe_relative:
             robot[0] = robot[0] - self.place_tcp()
-            robot[2] = robot[2] - self.target_size[1] / 2
+            over = float(robot[2]) - self.target_size[1] / 2
+            tol = self.params.opening_tolerance
+            robot[2] = math.copysign(max(abs(over) - tol, 0.0), over)
             target = target - self.place_target()
         out: list[np.ndarray | float] = [
             *self._robot_kept(robot),
