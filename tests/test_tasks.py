@@ -502,6 +502,12 @@ def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
         np.testing.assert_allclose(obs, full - offset, rtol=0, atol=1e-12)
 
 
+def _field_start(task, name: str) -> int:
+    """Where the observation field ``name`` starts in the observation vector."""
+    names = [n for n, _, _ in task.obs_fields]
+    return sum(n for _, n, _ in task.obs_fields[: names.index(name)])
+
+
 @pytest.mark.parametrize("shape", ["box", "can"])
 def test_shelf_relative_opening_reads_zero_when_held(shape):
     # the nominal grasp holds the object at its model's half-width, so a held can reads like
@@ -510,8 +516,7 @@ def test_shelf_relative_opening_reads_zero_when_held(shape):
     scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
     cfg = dataclasses.replace(NOISE_FREE, scene=scene, params={"observe_relative": True})
     with make_task("shelf", cfg) as task:
-        names = [n for n, _, _ in task.obs_fields]
-        at = sum(n for _, n, _ in task.obs_fields[: names.index("opening_over_hold")])
+        at = _field_start(task, "opening_over_hold")
         open_hand = task.reset(episode_rng(0, 3))[at]
         assert open_hand > 0.01 if shape == "box" else abs(open_hand) < 0.006
         assert run_skill(task, task.plan()[0]).status != "failed"
@@ -527,8 +532,7 @@ def test_shelf_opening_tolerance_reads_held_as_zero_and_open_beyond(shape):
     params = {"observe_relative": True, "opening_tolerance": 0.003}
     cfg = dataclasses.replace(NOISE_FREE, scene=scene, params=params)
     with make_task("shelf", cfg) as task:
-        names = [n for n, _, _ in task.obs_fields]
-        at = sum(n for _, n, _ in task.obs_fields[: names.index("opening_over_hold")])
+        at = _field_start(task, "opening_over_hold")
         open_hand = task.reset(episode_rng(0, 3))[at]
         slack = task.controller.gripper_opening() - task.target_size[1] / 2
         assert open_hand == pytest.approx(np.sign(slack) * max(abs(slack) - 0.003, 0.0))
