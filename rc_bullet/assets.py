@@ -1,13 +1,15 @@
 """Package data (URDFs) and the description of the robot that the rest of rc_bullet drives.
 
 To bring another arm: write its URDF and a :class:`RobotDescription` naming its joints and
-frames; nothing else in rc_bullet hard-codes the Assista.
+frames, and give it to the tasks as ``TaskConfig.robot`` (YAML ``robot:``); nothing else in
+rc_bullet hard-codes the Assista.
 """
 
 from __future__ import annotations
 
 import importlib.resources
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 
@@ -23,11 +25,16 @@ def urdf_path(name: str) -> Path:
 class RobotDescription:
     """Names (not indices) of everything rc_bullet needs to know about an arm + gripper.
 
-    ``home`` is the arm configuration (rad) a world starts in; ``gripper_open`` the finger
-    joint value (m, per finger) of an open hand.
+    Plain data, so that it is also the YAML/JSON form of ``TaskConfig.robot``. ``urdf`` is a
+    path (absolute, or relative to the working directory; kept as a string). ``home`` is the
+    arm configuration (rad) a world starts in; ``gripper_open`` / ``gripper_closed`` the finger
+    joint values (m, per finger) of an open and a closed hand. ``start_q`` maps a task's name
+    to the arm configuration (rad) its episodes start from; a task not named starts from
+    ``home`` (the Assista's start poses are the tasks' own, ``Task.start_q``). The arm joints
+    must be revolute, in the URDF's chain order; the F/T joint a fixed joint at the wrist.
     """
 
-    urdf: Path
+    urdf: str | Path
     arm_joints: tuple[str, ...]
     finger_joints: tuple[str, ...]
     tcp_frame: str
@@ -36,6 +43,24 @@ class RobotDescription:
     home: tuple[float, ...]
     gripper_open: float
     gripper_closed: float = 0.0
+    start_q: dict[str, tuple[float, ...]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "urdf", str(self.urdf))
+        n = len(self.arm_joints)
+        poses = {"home": self.home, **{f"start_q[{k!r}]": v for k, v in self.start_q.items()}}
+        for name, q in poses.items():
+            if not (
+                isinstance(q, (list, tuple))
+                and len(q) == n
+                and all(isinstance(v, (int, float)) and math.isfinite(v) for v in q)
+            ):
+                raise ValueError(
+                    f"RobotDescription.{name} must be {n} finite angles (rad), got {q}"
+                )
+        object.__setattr__(
+            self, "start_q", {k: tuple(map(float, v)) for k, v in self.start_q.items()}
+        )
 
 
 def assista() -> RobotDescription:

@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from rc_bullet.assets import RobotDescription
 from rc_bullet.vocab import Method, ObjectShape, TaskName
 
 T = TypeVar("T")
@@ -122,7 +123,7 @@ def to_dict(cfg: Any) -> dict[str, Any]:
             return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v) if kept(v, f)}
         if isinstance(v, (list, tuple)):
             return [plain(x) for x in v]
-        return v
+        return {k: plain(x) for k, x in v.items()} if isinstance(v, dict) else v
 
     return plain(cfg)
 
@@ -261,19 +262,9 @@ class ImpedanceConfig:
     model_every: int = dataclasses.field(default=1, metadata=LATER)
 
     def __post_init__(self) -> None:
-        _positive(
-            self,
-            "stiffness_position",
-            "stiffness_rotation",
-            "damping_ratio",
-            "max_position_error",
-            "max_rotation_error",
-            "max_torque",
-            "torque_every",
-            "limit_margin",
-            "limit_frequency",
-            "model_every",
-        )
+        gains = ("stiffness_position", "stiffness_rotation", "damping_ratio", "max_torque")
+        limits = ("max_position_error", "max_rotation_error", "limit_margin", "limit_frequency")
+        _positive(self, *gains, *limits, "torque_every", "model_every")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -446,6 +437,7 @@ class TaskConfig:
     observed target yaw, resampled with it. ``None`` takes the task's default (pick-place: no
     position noise, a yaw error; shelves: no yaw error). ``params`` are the task's own
     parameters, checked by its ``Task.Params`` dataclass (unknown keys are errors there).
+    ``robot``: the arm (:class:`~rc_bullet.assets.RobotDescription`); None: the Assista.
     """
 
     scene: SceneConfig = SceneConfig()
@@ -458,6 +450,7 @@ class TaskConfig:
     obs_yaw_noise_std: float | None = None
     noise_period: int = 20
     params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    robot: RobotDescription | None = dataclasses.field(default=None, metadata=LATER)
 
     def __post_init__(self) -> None:
         _positive(self, "noise_period")

@@ -125,7 +125,7 @@ class World:
         desc = self.robot_desc
         if not Path(desc.urdf).is_file():
             raise SimError(f"robot URDF not found: {desc.urdf}")
-        rid = self._load(desc.urdf, "robot", fixed=True)
+        rid = self._load(Path(desc.urdf), "robot", fixed=True)
         robot_name = self._register(rid)
         self.robot = robot_name
         for name in (*desc.arm_joints, *desc.finger_joints, desc.ft_joint):

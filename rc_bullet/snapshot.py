@@ -63,7 +63,7 @@ def scene_key(scene: SceneSpec, robot: RobotDescription, cfg: SimConfig) -> str:
     """Identity of a world's structure: snapshots restore only into a world with the same key."""
     h = hashlib.sha256()
     h.update(scene.to_json().encode())
-    h.update(robot.urdf.read_bytes())
+    h.update(Path(robot.urdf).read_bytes())
     h.update(json.dumps(to_dict(cfg), sort_keys=True).encode())
     return h.hexdigest()[:16]
 

@@ -225,13 +225,15 @@ class Task:
             _, old = self._slots.popitem(last=False)
             old.world.close()
         cfg = self.cfg
-        world = World(scene, cfg.sim)
+        world = World(scene, cfg.sim, cfg.robot)
         self.builds += 1
         if self._model is None:
             self._model = ArmModel(world.robot_desc)
-        if self.start_q is not None:
+        # the task's start pose is the Assista's; another arm's comes from its description
+        start = self.start_q if cfg.robot is None else cfg.robot.start_q.get(self.name)
+        if start is not None:
             arm = world.joint_indices(world.robot, world.robot_desc.arm_joints)
-            world.reset_joints(world.robot, arm, np.array(self.start_q))
+            world.reset_joints(world.robot, arm, np.array(start))
         ctl = ArmController(world, self._model, cfg.impedance, cfg.gripper)
         det = FailureDetector(
             world,
