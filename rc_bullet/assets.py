@@ -32,6 +32,8 @@ class RobotDescription:
     to the arm configuration (rad) its episodes start from; a task not named starts from
     ``home`` (the Assista's start poses are the tasks' own, ``Task.start_q``). The arm joints
     must be revolute, in the URDF's chain order; the F/T joint a fixed joint at the wrist.
+    ``gripper_links`` names the hand, then the finger links: the detector takes these and the
+    TCP's link as all that hangs on the F/T sensor, and both fingers touching as a grasp.
     """
 
     urdf: str | Path
