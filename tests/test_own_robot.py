@@ -2,14 +2,19 @@
 snapshots do not belong."""
 
 import dataclasses
+import importlib.util
+import json
 import shutil
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from rc_bullet.assets import RobotDescription, assista
-from rc_bullet.config import ConfigError, TaskConfig, from_dict, to_dict
+from rc_bullet.config import ConfigError, TaskConfig, from_dict, load_yaml, to_dict
+from rc_bullet.robot import ArmModel
 from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import SnapshotError, load_snapshot
@@ -82,3 +87,31 @@ def test_a_joint_the_urdf_lacks_is_named(copied):
             LookupError, match="has no joint 'my_joint1'; joints: \\['assista_joint1'"
         ):
             task.reset(np.random.default_rng(0))
+
+
+def _panda_tool():
+    path = Path(__file__).resolve().parents[1] / "tools" / "panda.py"
+    spec = importlib.util.spec_from_file_location("panda_tool", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_a_seven_joint_arm_from_pybullet_data_runs_pick_place(tmp_path, monkeypatch, capsys):
+    tool = _panda_tool()
+    desc = tool.panda()
+    assert len(desc.start_q["pick-place"]) == 7  # IK found the Assista's start TCP pose
+    out = tmp_path / "panda.yaml"
+    argv = ["panda.py", "--task", "pick-place", "--episodes", "1", "--write", str(out)]
+    monkeypatch.setattr(sys, "argv", argv)
+    tool.main()
+    summary = json.loads(capsys.readouterr().out.splitlines()[-1])["nominal"]
+    assert summary["episodes"] == 1 and summary["task"] == "pick-place"
+    cfg = load_yaml(TaskConfig, out)  # the written description is a valid task config
+    assert cfg.robot == desc
+    with make_task("pick-place", cfg) as task:
+        task.reset(episode_rng(0, 0))
+        tcp = task.controller.tcp_pose()
+        assert np.allclose(
+            tcp.position, ArmModel().tcp_pose(np.array(task.start_q)).position, atol=1e-3
+        )
