@@ -247,7 +247,8 @@ class ImpedanceConfig:
     values act as ``substeps``): the loop runs about 1.3x faster (``tools/bench.py``).
     Within ``limit_margin`` (rad) of a joint limit a spring-damper of natural frequency
     ``limit_frequency`` (rad/s, scaled by the joint's own inertia) pushes the joint back, so a
-    goal near the workspace edge cannot drive it into the stop.
+    goal near the workspace edge cannot drive it into the stop. ``null_frequency`` (rad/s):
+    with more than six arm joints, the null-space spring towards ``home`` (0: none).
     """
 
     stiffness_position: float = 1500.0
@@ -260,8 +261,13 @@ class ImpedanceConfig:
     limit_margin: float = 0.15
     limit_frequency: float = 100.0
     model_every: int = dataclasses.field(default=1, metadata=LATER)
+    null_frequency: float = dataclasses.field(default=10.0, metadata=LATER)
 
     def __post_init__(self) -> None:
+        if not self.null_frequency >= 0:
+            raise ConfigError(
+                f"ImpedanceConfig.null_frequency must be >= 0, got {self.null_frequency}"
+            )
         gains = ("stiffness_position", "stiffness_rotation", "damping_ratio", "max_torque")
         limits = ("max_position_error", "max_rotation_error", "limit_margin", "limit_frequency")
         _positive(self, *gains, *limits, "torque_every", "model_every")

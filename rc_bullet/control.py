@@ -7,12 +7,19 @@ The law, evaluated from the measured state before every physics step (held for
     e   = [p_goal - p ; log(R_goal R^T)]          (world frame, clipped)
     v   = J(q) dq                                  (LOCAL_WORLD_ALIGNED at the TCP)
     tau = J^T (K e - D(q) v) + g(q) + tau_limits   (clipped to the torque limit)
+        (+ N^T m (w^2 (q_home - q) - 2 z w dq)  with more than 6 arm joints: below)
 
 ``D(q) = A Z S + S Z A`` with ``A = Lambda(q)^(1/2)``, ``S = K^(1/2)`` and ``Z`` the damping
 ratio: each Cartesian mode is damped for its own inertia. A constant D cannot be: the arm is
 ~1000 times heavier in some directions than about the wrist axis, so a D that damps the arm
 makes the wrist's explicit integration unstable, and one the wrist tolerates leaves the arm
 ringing. D(q) is refreshed once per control step (the inertia changes slowly).
+
+An arm with more joints than the TCP's six dimensions has a null space the law above leaves
+free (a seven-joint arm's elbow swings about 1 rad in a pick-place episode). There, a joint
+spring-damper towards the description's ``home`` (natural frequency ``null_frequency``, the
+damping ratio, scaled by each joint's inertia ``m``) acts through ``N = I - J^+ J``, refreshed
+with D(q), so it moves nothing the TCP feels. With six joints N is 0 and the term is skipped.
 
 The goal is Python-side state: the controller registers itself with the world, so snapshots
 carry its goal and gripper command.
@@ -71,6 +78,8 @@ class ArmController:
         self._held = np.zeros(len(self._arm))
         n = len(self._arm)
         self._hold_a, self._hold_b = np.zeros((6 + n, 2 * n)), np.zeros(6 + n)  # model_every
+        self._posture = np.array(desc.home) if n > 6 and g.null_frequency > 0 else None
+        self._null = np.zeros((n, n))
         self.set_goal(self.tcp_pose())
         self.gripper_target = desc.gripper_open
         self.set_gripper(self.gripper_target)
@@ -146,6 +155,8 @@ class ArmController:
 
     def _update_damping(self, q: np.ndarray, jac: np.ndarray) -> None:
         self._m_diag = self.model.mass_diagonal(q)
+        if self._posture is not None:
+            self._null = np.eye(len(q)) - np.linalg.pinv(jac) @ jac
         w, v = np.linalg.eigh(self.model.cartesian_inertia(q, jac))
         a = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
         zs = self.gains.damping_ratio * self._sqrt_k
@@ -215,6 +226,10 @@ class ArmController:
     def _finish(self, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``tau`` plus the joint-limit springs where needed, clipped to the torque limit."""
         gains = self.gains
+        if self._posture is not None:
+            w = gains.null_frequency
+            pull = w * w * (self._posture - q) - 2.0 * gains.damping_ratio * w * dq
+            tau = tau + self._null @ (self._m_diag * pull)  # N is symmetric
         qs = q.tolist()
         # a < b exactly when a - b < 0 (finite doubles); map() keeps the test in C
         if min(map(sub, qs, self._lower_list)) < 0.0 or min(map(sub, self._upper_list, qs)) < 0.0:

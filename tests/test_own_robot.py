@@ -13,9 +13,19 @@ import pytest
 import yaml
 
 from rc_bullet.assets import RobotDescription, assista
-from rc_bullet.config import ConfigError, TaskConfig, from_dict, load_yaml, to_dict
+from rc_bullet.config import (
+    ConfigError,
+    ImpedanceConfig,
+    SimConfig,
+    TaskConfig,
+    from_dict,
+    load_yaml,
+    to_dict,
+)
+from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
 from rc_bullet.rollout import episode_rng, outcome_label
+from rc_bullet.sim import World
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import SnapshotError, load_snapshot
 from rc_bullet.tasks import ShelfTask, make_task
@@ -115,3 +125,32 @@ def test_a_seven_joint_arm_from_pybullet_data_runs_pick_place(tmp_path, monkeypa
         assert np.allclose(
             tcp.position, ArmModel().tcp_pose(np.array(task.start_q)).position, atol=1e-3
         )
+
+
+@pytest.mark.parametrize("model_every", [1, SimConfig().substeps])
+def test_a_seven_joint_arms_elbow_returns_to_home_and_the_tcp_stays(shelf_scene, model_every):
+    desc = _panda_tool().panda()
+    home = np.array(desc.home)
+
+    def offset_after_2s(null_frequency):
+        """Start with the elbow turned 0.3 rad through the null space at home; return how
+        far the arm is from home through that direction, and how far the TCP moved, after 2 s."""
+        gains = ImpedanceConfig(model_every=model_every, null_frequency=null_frequency)
+        with World(shelf_scene, robot=desc) as world:
+            ctl = ArmController(world, gains=gains)
+            jac = ctl.model.jacobian(home)
+            null = np.linalg.svd(jac)[2][-1]  # the unit joint motion the TCP does not feel
+            arm = world.joint_indices(world.robot, desc.arm_joints)
+            world.reset_joints(world.robot, arm, home + 0.3 * null)
+            ctl.set_goal(ctl.tcp_pose())
+            start = ctl.tcp_pose().position
+            ctl.step(40)
+            return abs(float(null @ (ctl.q() - home))), np.linalg.norm(
+                ctl.tcp_pose().position - start
+            )
+
+    held, tcp_held = offset_after_2s(10.0)
+    free, tcp_free = offset_after_2s(0.0)
+    assert free > 0.25  # nothing pulls the elbow back without the term
+    assert held < 0.1 * free
+    assert tcp_held < 5e-3 and tcp_free < 5e-3
