@@ -1,5 +1,6 @@
 """The Markdown pages' relative links: every file they name exists, every #anchor is a heading."""
 
+import functools
 import re
 from pathlib import Path
 
@@ -17,6 +18,7 @@ def slug(heading: str) -> str:
     return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
 
 
+@functools.cache  # many links name the same page
 def anchors(page: Path) -> set[str]:
     """The anchors of a page's headings, repeated headings numbered as GitHub numbers them."""
     seen: dict[str, int] = {}
