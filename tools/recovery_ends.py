@@ -103,20 +103,20 @@ def recovery_ends(*roots: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.0f} %"
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
     head = ["task", "method", "failures (all seeds)", *ENDS, "training success", "test split"]
     out = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for r in rows:
         n = r["failures"]
-
-        def pct(v: float | None) -> str:
-            return "-" if v is None else f"{100 * v:.0f} %"
-
         ends = [f"{r[e]} ({100 * r[e] / n:.0f} %)" if n else "0" for e in ENDS]
         label = LABELS[r["method"]].removeprefix("Nom+")
         out.append(
             f"| {r['task']} | {label} (n={r['seeds']}) | {n} | " + " | ".join(ends) + " | "
-            f"{pct(r['training_success'])} | {pct(r['test_success'])} |"
+            f"{_pct(r['training_success'])} | {_pct(r['test_success'])} |"
         )
     return "\n".join(out) + "\n"
 
