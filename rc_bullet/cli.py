@@ -322,6 +322,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from rc_bullet.sweep import SweepError, sweep
 
     base = load_yaml(TrainConfig, args.config) if args.config else None
+    task_cfg = load_yaml(TaskConfig, args.task_config) if args.task_config else None
     try:
         results = sweep(
             args.out,
@@ -336,6 +337,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             ray_address=args.ray,
             base=base,
             progress=lambda m: print(m, flush=True),
+            task_config=task_cfg,
         )
     except SweepError as e:
         print(f"rc-bullet sweep: error: {e}", file=sys.stderr)
@@ -507,6 +509,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
     sw.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster")
     sw.add_argument("--config", type=Path, default=None, help="YAML of TrainConfig defaults")
+    sw.add_argument(
+        "--task-config",
+        type=Path,
+        default=None,
+        help="YAML of TaskConfig keys for every task's failures, training and evaluation",
+    )
     sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("report", help="Table I (Markdown, CSV) and the plots of a sweep")

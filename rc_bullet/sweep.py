@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from rc_bullet.config import TrainConfig
+from rc_bullet.config import TaskConfig, TrainConfig, to_dict
 from rc_bullet.progress import Progress
 from rc_bullet.vocab import METHODS, Method
 
@@ -106,13 +106,38 @@ def prefix_job(task: str, episodes: int, eval_seed: int, root: str) -> dict[str,
     return {"task": task, "path": str(path), "failures": failed, "skipped": cached}
 
 
-def discover_job(task: str, failures: int, seed: int, out: str) -> dict[str, Any]:
+def discover_job(
+    task: str, failures: int, seed: int, out: str, cfg: TaskConfig | None = None
+) -> dict[str, Any]:
     from rc_bullet.discovery import discover
 
     if (Path(out) / "manifest.json").exists():
         return {"task": task, "out": out, "skipped": True}
-    manifest = discover(task, failures, seed, out)
+    manifest = discover(task, failures, seed, out, cfg)
     return {"task": task, "out": out, "failures": manifest["failures"], "runs": manifest["runs"]}
+
+
+def check_datasets(root: str | Path, tasks: Sequence[str], cfg: TaskConfig | None) -> None:
+    """Refuse a sweep directory whose failure dataset of a task was discovered under another
+    task config than ``cfg`` (default: ``TaskConfig()``): its runs would train and be
+    evaluated under that other config, so the matrix would silently mix two settings."""
+    from rc_bullet.discovery import DatasetError, FailureDataset
+
+    want = to_dict(cfg or TaskConfig())
+    for task in tasks:
+        path = failures_dir(root, task)
+        if not (path / "manifest.json").exists():
+            continue
+        try:
+            have = to_dict(FailureDataset(path).task_config)
+        except DatasetError as e:
+            raise SweepError(f"{path}: {e}") from None
+        if have != want:
+            diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            raise SweepError(
+                f"{path} was discovered under another task config (keys differing: "
+                f"{', '.join(diff)}); pass the same --task-config, or use another RUNS_DIR"
+            )
 
 
 def plan_jobs(
@@ -165,17 +190,22 @@ def sweep(
     progress: Callable[[str], None] | None = None,
     show_bar: bool = True,
     poll_s: float = 10.0,
+    task_config: TaskConfig | None = None,
 ) -> list[dict[str, Any]]:
     """Discover each task's failures, simulate its evaluation episodes' nominal prefixes,
     then train and evaluate every run of the matrix. ``progress`` gets one line per finished
     run; ``show_bar`` adds one progress bar over the whole matrix (control steps) on stderr,
-    refreshed every ``poll_s`` seconds."""
+    refreshed every ``poll_s`` seconds. ``task_config`` (default ``TaskConfig()``) is the
+    config every task's failures are discovered under, and so the one its runs train and
+    are evaluated under (they read it from the dataset); a RUNS_DIR whose datasets were
+    discovered under another is refused (:class:`SweepError`)."""
     root = Path(root)
     if ray_address:
         root = root.resolve()  # Ray workers do not share the driver's working directory
     root.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
-    disc = [(t, failures, discovery_seed, str(failures_dir(root, t))) for t in tasks]
+    check_datasets(root, tasks, task_config)
+    disc = [(t, failures, discovery_seed, str(failures_dir(root, t)), task_config) for t in tasks]
     jobs = plan_jobs(root, tasks, methods, seeds, timesteps, episodes, eval_seed, base)
     with open(root / "sweeps.jsonl", "a") as fh:  # one line per invocation: the matrix asked
         fh.write(
