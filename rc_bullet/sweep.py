@@ -122,9 +122,10 @@ def check_datasets(root: str | Path, tasks: Sequence[str], cfg: TaskConfig | Non
     task config than ``cfg`` (default: ``TaskConfig()``): its runs would train and be
     evaluated under that other config, so the matrix would silently mix two settings."""
     from rc_bullet.discovery import DatasetError, FailureDataset
+    from rc_bullet.tasks import make_task
 
-    want = to_dict(cfg or TaskConfig())
     for task in tasks:
+        want = to_dict(make_task(task, cfg).cfg)  # as the task resolves it (and checks params)
         path = failures_dir(root, task)
         if not (path / "manifest.json").exists():
             continue

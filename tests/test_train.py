@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from rc_bullet.cli import main
-from rc_bullet.config import ConfigError, PPOConfig, TrainConfig, load_yaml, to_dict
+from rc_bullet.config import ConfigError, PPOConfig, TaskConfig, TrainConfig, load_yaml, to_dict
 from rc_bullet.curves import lazy_savings, steps_to_reach
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
@@ -514,3 +514,27 @@ def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
               progress=lines.append, poll_s=0.5, show_bar=False)  # fmt: skip
     assert any("seed 0: FAILED (ValueError" in x for x in lines)
     assert (root / "shelf" / "rc" / "seed1" / "eval.json").exists()  # the other run completed
+
+
+def test_sweep_discovers_under_its_task_config_and_refuses_another(datasets, tmp_path, capsys):
+    from rc_bullet.discovery import FailureDataset
+    from rc_bullet.sweep import SweepError, check_datasets, discover_job, failures_dir
+
+    banded = TaskConfig(params={"observe_relative": True, "opening_tolerance": 0.003})
+    root = tmp_path / "sweep"
+    discover_job("shelf", 1, 0, str(failures_dir(root, "shelf")), banded)
+    assert FailureDataset(failures_dir(root, "shelf")).task_config.params == banded.params
+    check_datasets(root, ["shelf"], banded)  # the same config: accepted
+    with pytest.raises(SweepError, match=r"another task config \(keys differing: params\)"):
+        check_datasets(root, ["shelf"], None)
+    # a default-config sweep directory refuses a task config, from the CLI too, before any run
+    other = tmp_path / "other"
+    (other / "failures").mkdir(parents=True)
+    shutil.copytree(datasets["shelf"], other / "failures" / "shelf")
+    cfg = tmp_path / "banded.yaml"
+    cfg.write_text(yaml.safe_dump(to_dict(banded)))
+    argv = ["sweep", "--tasks", "shelf", "--methods", "rc", "--seeds", "0", "--timesteps",
+            "256", "--out", str(other), "--task-config", str(cfg)]  # fmt: skip
+    assert main(argv) == 1
+    assert "discovered under another task config" in capsys.readouterr().err
+    assert not (other / "shelf").exists()
