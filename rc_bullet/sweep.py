@@ -220,6 +220,7 @@ def sweep(
                     "eval_seed": eval_seed,
                     "failures": failures,
                     "discovery_seed": discovery_seed,
+                    "task_config": to_dict(task_config) if task_config else None,
                 }
             )
             + "\n"

@@ -425,6 +425,8 @@ def test_sweep_progress_in_a_log_and_wall_time_split(datasets, tmp_path, capsys)
                          "evaluation_recovery_s", "evaluation_prefix_cache"}  # fmt: skip
     assert wall["evaluation_prefix_cache"] and wall["training_s"] > 0
     assert len(list((root / "nominal").iterdir())) == 1  # simulated once for both runs
+    asked = json.loads((root / "sweeps.jsonl").read_text().splitlines()[-1])
+    assert asked["seeds"] == [0, 1] and asked["task_config"] is None  # the default
 
 
 def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
