@@ -519,7 +519,6 @@ def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
 
 
 def test_sweep_discovers_under_its_task_config_and_refuses_another(datasets, tmp_path, capsys):
-    from rc_bullet.discovery import FailureDataset
     from rc_bullet.sweep import SweepError, check_datasets, discover_job, failures_dir
 
     banded = TaskConfig(params={"observe_relative": True, "opening_tolerance": 0.003})
