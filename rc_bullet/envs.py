@@ -232,7 +232,10 @@ class RecoveryEnv(gym.Env):
     ``Box(-inf, inf, (d,), float32)``: the task's observation (``task.obs_fields``): TCP
     position (m, world) and rotation (first two matrix columns), finger opening (m), the
     (noisy, for the shelves) object position (m, world), task fixtures, and the number of
-    recovery actions taken so far (``info["obs_fields"]`` at reset names them).
+    recovery actions taken so far (``info["obs_fields"]`` at reset names them). The shelf
+    (v4) gives the TCP, the opening and the object in the nominal model's frame instead: less
+    the plan's place TCP, the held object's half-width (within a 3 mm band: 0) and the place
+    target.
 
     ## Rewards
     Sparse: 1 when the task goal holds (after a primitive or at the end of an option), else
@@ -261,6 +264,12 @@ class RecoveryEnv(gym.Env):
     own few scenes built instead of rebuilding one at almost every reset.
 
     ## Version History
+    - v4 (the shelf only; the cluttered shelf stays v3): the observation in the nominal
+      model's frame (``ShelfParams.observe_relative``) with a 3 mm dead band on the finger
+      opening (``opening_tolerance``): the same information about the box as v3's, while an
+      unseen can's or bottle's failure states read like the box's. Dynamics, reward and
+      actions as v3's; ``params: {observe_relative: false, opening_tolerance: 0}`` gives v3's
+      observation.
     - v3 (shelf tasks only; the cluttered shelf's v3 came one release after the shelf's):
       the slip monitor is on (``DetectorConfig.slip_alone``): a held object turned more than
       10 deg in the hand ends the nominal plan as a "slip" failure even below the 30 N force

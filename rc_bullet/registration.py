@@ -78,7 +78,7 @@ def register_envs() -> None:
 
 # the tasks that ship with rc_bullet
 register_task("pick-place", "rc_bullet.tasks.pick_place:PickPlaceTask", version=1)
-register_task("shelf", "rc_bullet.tasks.shelf:ShelfTask", version=3)
+register_task("shelf", "rc_bullet.tasks.shelf:ShelfTask", version=4)
 register_task("cluttered-shelf", "rc_bullet.tasks.shelf:ClutteredShelfTask", version=3)
 register_task("stack", "rc_bullet.tasks.stack:StackTask", version=1)
 

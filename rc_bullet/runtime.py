@@ -4,7 +4,7 @@
 :mod:`rc_bullet.export`). This module reads it back with ``np.load(allow_pickle=False)`` and
 imports nothing but NumPy, so it runs wherever the robot's own controller runs::
 
-    rec = Recoverer.load("shelf_rc.npz", task="shelf", task_version=3)
+    rec = Recoverer.load("shelf_rc.npz", task="shelf", task_version=4)
     rec.reset()                              # a new failure was detected
     while True:
         action = rec.act(observation)        # fields in rec.observation_fields order

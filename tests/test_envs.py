@@ -134,13 +134,13 @@ def test_lazy_oracle_skips_the_rollout(datasets):
 def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("RC_BULLET_CACHE", str(tmp_path))
     monkeypatch.setattr(discovery, "DEFAULT_FAILURES", 2)
-    env = gym.make("rc_bullet/ShelfRecovery-v3")
+    env = gym.make("rc_bullet/ShelfRecovery-v4")
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
     path = discovery.default_failures("shelf")
     stamp = (path / "manifest.json").stat().st_mtime_ns
     env.close()
-    env = gym.make("rc_bullet/ShelfRecovery-v3")
+    env = gym.make("rc_bullet/ShelfRecovery-v4")
     assert (path / "manifest.json").stat().st_mtime_ns == stamp
     assert len(env.unwrapped.dataset) == 2
     env.close()

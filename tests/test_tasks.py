@@ -465,13 +465,36 @@ def test_version_1_push_is_stiff_throughout():
         assert seen == {stiff}
 
 
+# version 3's observation (world frame, no band): the shelf's defaults since version 4 are
+# observe_relative with a 3 mm band; the cluttered shelf's are still these
+WORLD_OBS = {"observe_relative": False, "opening_tolerance": 0.0}
+
+
+def test_shelf_defaults_to_the_banded_relative_observation_and_the_cluttered_shelf_does_not():
+    banded = TaskConfig(params={"observe_relative": True, "opening_tolerance": 0.003})
+    with make_task("shelf") as task, make_task("shelf", banded) as asked:
+        assert task.version == 4 and task.params == asked.params
+        assert task.cfg == asked.cfg  # datasets record the params in force
+        names = [n for n, _, _ in task.obs_fields]
+        assert names[:3] == ["tcp_from_place", "tcp_rotation", "opening_over_hold"]
+        np.testing.assert_array_equal(task.reset(episode_rng(0, 2)), asked.reset(episode_rng(0, 2)))
+    world = TaskConfig(params=WORLD_OBS)
+    with make_task("cluttered-shelf") as cluttered, make_task("shelf", world) as v3:
+        assert cluttered.version == 3 and cluttered.cfg.params == {}
+        assert not cluttered.params.observe_relative and cluttered.params.opening_tolerance == 0
+        names = [n for n, _, _ in v3.obs_fields]
+        assert names[:3] == ["tcp_position", "tcp_rotation", "gripper_opening"]
+    with pytest.raises(ValueError, match="turning the first off needs opening_tolerance: 0"):
+        make_task("shelf", TaskConfig(params={"observe_relative": False}))
+
+
 @pytest.mark.parametrize("pose, opening", [(True, False), (False, True), (False, False)])
 def test_shelf_observation_drops_the_robot_fields_asked(pose, opening):
     cfg = TaskConfig(params={"observe_pose": pose, "observe_opening": opening})
     with make_task("shelf", cfg) as task, make_task("shelf") as plain:
         names = [n for n, _, _ in task.obs_fields]
-        assert ("tcp_position" in names, "tcp_rotation" in names) == (pose, pose)
-        assert ("gripper_opening" in names) is opening
+        assert ("tcp_from_place" in names, "tcp_rotation" in names) == (pose, pose)
+        assert ("opening_over_hold" in names) is opening
         obs, full = task.reset(episode_rng(0, 0)), plain.reset(episode_rng(0, 0))
         assert obs.shape == (task.obs_size,) == (sum(n for _, n, _ in task.obs_fields),)
         # the kept fields are the full observation's, in its order
@@ -488,8 +511,9 @@ def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
     # observe_relative: the same layout, the TCP, opening and target less the nominal model's
     # place TCP, held half-width and place target for the object in the scene
     scene = dataclasses.replace(TaskConfig().scene, target_shape=shape)
-    cfg = TaskConfig(scene=scene, params={"observe_relative": True})
-    with make_task("shelf", cfg) as task, make_task("shelf", TaskConfig(scene=scene)) as plain:
+    cfg = TaskConfig(scene=scene, params={"observe_relative": True, "opening_tolerance": 0.0})
+    world = TaskConfig(scene=scene, params=WORLD_OBS)
+    with make_task("shelf", cfg) as task, make_task("shelf", world) as plain:
         obs, full = task.reset(episode_rng(0, 3)), plain.reset(episode_rng(0, 3))
         assert [n for _, n, _ in task.obs_fields] == [n for _, n, _ in plain.obs_fields]
         names = [n for n, _, _ in task.obs_fields]
@@ -514,7 +538,8 @@ def test_shelf_relative_opening_reads_zero_when_held(shape):
     # a held box (3.0-3.5 against 2.0 cm as measured); an open hand reads wider on the box
     # (a can's 6-7 cm nearly fills the 68 mm stroke, so it reads about 0 open or held)
     scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
-    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params={"observe_relative": True})
+    params = {"observe_relative": True, "opening_tolerance": 0.0}  # no band: the raw offset
+    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params=params)
     with make_task("shelf", cfg) as task:
         at = _field_start(task, "opening_over_hold")
         open_hand = task.reset(episode_rng(0, 3))[at]
@@ -545,7 +570,10 @@ def test_shelf_opening_tolerance_reads_held_as_zero_and_open_beyond(shape):
 
 def test_shelf_opening_tolerance_is_checked():
     with pytest.raises(ValueError, match="needs observe_relative"):
-        make_task("shelf", TaskConfig(params={"opening_tolerance": 0.003}))
+        make_task("cluttered-shelf", TaskConfig(params={"opening_tolerance": 0.003}))
+    with pytest.raises(ValueError, match="needs observe_relative"):
+        params = {"observe_relative": False, "opening_tolerance": 0.003}
+        make_task("shelf", TaskConfig(params=params))
     with pytest.raises(ValueError, match="opening_tolerance must be"):
         make_task("shelf", TaskConfig(params={"observe_relative": True, "opening_tolerance": -1}))
 

@@ -458,16 +458,16 @@ def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(
     ref_rows, names, slices = cues.failure_observations(policy, 8, 2, "box")
     rows, _, _ = cues.failure_observations(policy, 8, 2, "can")
     assert ref_rows and rows and names[-1] == "option:Place"
-    opening = slices["gripper_opening"]
-    # the can is held wider than the box: the cue the tool is for
-    assert min(o[opening][0] for _, o in rows if o[opening][0] > 0.025) > max(
-        o[opening][0] for _, o in ref_rows
-    )
-    res = cues.cues(str(run), "can", ["gripper_opening", "actions"], episodes=8, seed=2)
+    opening = slices["opening_over_hold"]
+    # version 4's band: a can held at its failures reads as a held box, exactly 0 (version 3's
+    # world-frame opening read it 1.2-1.4 cm wider: the cue the tool was written for)
+    assert any(o[opening][0] == 0.0 for _, o in rows)
+    assert any(o[opening][0] == 0.0 for _, o in ref_rows)
+    res = cues.cues(str(run), "can", ["opening_over_hold", "actions"], episodes=8, seed=2)
     box = np.median([o[opening] for _, o in ref_rows])
-    assert res["medians"]["gripper_opening"]["box"] == [round(float(box), 4)]
+    assert res["medians"]["opening_over_hold"]["box"] == [round(float(box), 4)]
     counts = {k: sum(sum(v.values()) for v in table.values()) for k, table in res["can"].items()}
-    assert set(counts) == {"as is", "gripper_opening := box's", "actions := box's",
+    assert set(counts) == {"as is", "opening_over_hold := box's", "actions := box's",
                            "all of them := box's"}  # fmt: skip
     assert set(counts.values()) == {len(rows)}
     assert sum(sum(v.values()) for v in res["box"].values()) == len(ref_rows)

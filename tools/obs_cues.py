@@ -9,8 +9,11 @@ failures and asks again. A first action that changes when a field takes the trai
 value shows which cue sends the policy elsewhere on the new object; no simulation follows the
 action, so this says where the policy goes, not whether it recovers.
 
-    python tools/obs_cues.py --task shelf --policy runs/v3/shelf/rc/seed0 --object can \\
-        --field gripper_opening --field target_position_observed --markdown
+    python tools/obs_cues.py --task shelf --policy runs/v4/shelf/rc/seed0 --object can \\
+        --field opening_over_hold --field target_from_place --markdown
+
+(The field names are the policy's observation's: the shelf's version 4 reads in the nominal
+model's frame; version 3's were ``gripper_opening`` and ``target_position_observed``.)
 
 Prints one JSON object (per object and variant, ``{failure type: {action: count}}``), or with
 ``--markdown`` a table.

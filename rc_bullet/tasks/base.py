@@ -12,8 +12,9 @@ from __future__ import annotations
 import dataclasses
 import typing
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -63,6 +64,9 @@ class Task:
     start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
     # the task's own parameters (TaskConfig.params), a frozen dataclass; None: it takes none
     Params: ClassVar[type | None] = None
+    # this task's defaults for some of them, where they differ from the dataclass's (a task
+    # changes a default with its version while a sibling task keeps the old one)
+    default_params: ClassVar[Mapping[str, Any]] = MappingProxyType({})
     # the view of pictures and videos (rc-bullet render, env.render())
     camera: ClassVar[Camera] = Camera(target=(0.6, 0.0, 0.1), distance=1.3, yaw=-110.0, pitch=-30.0)
 
@@ -76,16 +80,19 @@ class Task:
         noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
         yaw = cfg.obs_yaw_noise_std
         yaw = self.default_yaw_noise_std if yaw is None else yaw
+        # resolved like the detector's and the noise's: datasets and caches record the params
+        # in force, so a changed default cannot pass for the old one
+        params = {**self.default_params, **cfg.params}
         self.cfg = dataclasses.replace(
-            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw
+            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw, params=params
         )
         self.force_threshold = float(threshold)  # N, the detector's collision level
         if self.Params is None:
-            if cfg.params:
-                raise ConfigError(f"task {self.name!r} takes no params, got {sorted(cfg.params)}")
+            if params:
+                raise ConfigError(f"task {self.name!r} takes no params, got {sorted(params)}")
             self.params: Any = None
         else:
-            self.params = from_dict(self.Params, cfg.params, f"TaskConfig.params ({self.name})")
+            self.params = from_dict(self.Params, params, f"TaskConfig.params ({self.name})")
         if max_worlds < 1:
             raise ValueError("max_worlds must be >= 1")
         self.max_worlds = max_worlds

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -115,14 +116,16 @@ class ShelfParams:
     paper's shelf observation has no robot state at all (the noisy target position and the
     actions taken): ``observe_pose: false`` with ``observe_opening: false`` is that one
     (plus the shelf's floor centre and height).
-    ``observe_relative`` (default off): the TCP's position, the finger opening and the
+    ``observe_relative`` (default off; on for the shelf task from its version 4, see
+    ``ShelfTask.default_params``): the TCP's position, the finger opening and the
     target's observed position as the nominal model sees them for the object it holds: less
     the plan's place TCP (:meth:`ShelfTask.place_tcp`), less the object's half-width across
     the jaws, less the place target. For one object this is the same information (each offset
     is a function of the shelf's pose and the object's model); across objects it lines up
     the failure states a box-trained policy meets with a can's or a bottle's
     (docs/results "Table II").
-    ``opening_tolerance`` (m per finger, default 0; needs ``observe_relative``): a dead band
+    ``opening_tolerance`` (m per finger, default 0; 0.003 for the shelf task from its version
+    4; needs ``observe_relative``): a dead band
     on ``opening_over_hold``: an opening within this much of the held half-width reads 0,
     one beyond it reads the excess. An object's width is known only to a few mm (and a can
     or bottle fills the stroke), while a dropped object closes the fingers by centimetres:
@@ -145,8 +148,9 @@ class ShelfParams:
             raise ValueError(f"opening_tolerance must be a finite width >= 0 m, got {tol}")
         if tol > 0 and not self.observe_relative:
             raise ValueError(
-                "opening_tolerance needs observe_relative: true (it bands the "
-                "opening less the held half-width)"
+                "opening_tolerance needs observe_relative: true (it bands the opening less "
+                "the held half-width); the shelf's defaults are observe_relative: true, "
+                "opening_tolerance: 0.003, so turning the first off needs opening_tolerance: 0"
             )
         k = self.push_stiffness
         if k is not None and not (math.isfinite(k) and k > 0):
@@ -243,21 +247,28 @@ class ShelfTask(Task):
     ``params.observe_opening: false``), the target's observed
     position (3, m, noisy), the shelf's floor centre
     (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
-    target's position is observed exactly. With ``params.observe_relative`` the TCP position,
-    the opening and the target's position are less the plan's place TCP, the held object's
-    half-width and the place target (same sizes, other names).
+    target's position is observed exactly. With ``params.observe_relative`` (this task's
+    default since version 4; the cluttered shelf's is off) the TCP position, the opening and
+    the target's position are less the plan's place TCP, the held object's half-width and the
+    place target (same sizes, other names), and ``params.opening_tolerance`` (default
+    0.003 m here) bands the opening: version 3's observation is ``params: {observe_relative:
+    false, opening_tolerance: 0}``.
     """
 
     name = "shelf"
-    # 3: the slip monitor on by default; 2: Place's compliant step-goal push (version 1: a
-    # stiff push along a path)
-    version = 3
+    # 4: the observation in the nominal model's frame with a 3 mm band on the opening (the
+    # params' defaults below); 3: the slip monitor on by default; 2: Place's compliant
+    # step-goal push (version 1: a stiff push along a path)
+    version = 4
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     Params = ShelfParams
     default_force_threshold = 30.0
     default_slip_alone = True
     default_noise_std = (0.01, 0.0, 0.02)
+    # version 4's observation (docs/results "Table II"): the same information about the box
+    # as version 3's, and a can's or a bottle's failure states next to the box's
+    default_params = MappingProxyType({"observe_relative": True, "opening_tolerance": 0.003})
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
     # stay on this branch, clear of the straight-wrist singularity q5 = 0
     start_q = (0.0, 0.15341, 2.37595, 0.0, -0.95857, 0.0)
@@ -359,8 +370,11 @@ class ClutteredShelfTask(ShelfTask):
 
     name = "cluttered-shelf"
     layout = "cluttered-shelf"
-    # 3: the slip monitor on by default, as on the shelf (2: off)
+    # 3: the slip monitor on by default, as on the shelf (2: off). It keeps the world-frame
+    # observation (ShelfParams' own defaults) until its protocol is run with the shelf's
+    # version-4 one
     version = 3
+    default_params = MappingProxyType({})
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
