@@ -481,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--object",
         default=None,
         help="shelf tasks: evaluate with this target object instead of the trained one "
-        "(box, can, bottle)",
+        f"({', '.join(OBJECT_SHAPES)})",
     )
     e.add_argument(
         "--config",
