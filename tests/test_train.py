@@ -521,19 +521,20 @@ def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
 def test_sweep_discovers_under_its_task_config_and_refuses_another(datasets, tmp_path, capsys):
     from rc_bullet.sweep import SweepError, check_datasets, discover_job, failures_dir
 
-    banded = TaskConfig(params={"observe_relative": True, "opening_tolerance": 0.003})
+    # version 3's world-frame observation on the shelf (version 4 defaults to the banded one)
+    world = TaskConfig(params={"observe_relative": False, "opening_tolerance": 0.0})
     root = tmp_path / "sweep"
-    discover_job("shelf", 1, 0, str(failures_dir(root, "shelf")), banded)
-    assert FailureDataset(failures_dir(root, "shelf")).task_config.params == banded.params
-    check_datasets(root, ["shelf"], banded)  # the same config: accepted
+    discover_job("shelf", 1, 0, str(failures_dir(root, "shelf")), world)
+    assert FailureDataset(failures_dir(root, "shelf")).task_config.params == world.params
+    check_datasets(root, ["shelf"], world)  # the same config: accepted
     with pytest.raises(SweepError, match=r"another task config \(keys differing: params\)"):
         check_datasets(root, ["shelf"], None)
     # a default-config sweep directory refuses a task config, from the CLI too, before any run
     other = tmp_path / "other"
     (other / "failures").mkdir(parents=True)
     shutil.copytree(datasets["shelf"], other / "failures" / "shelf")
-    cfg = tmp_path / "banded.yaml"
-    cfg.write_text(yaml.safe_dump(to_dict(banded)))
+    cfg = tmp_path / "world.yaml"
+    cfg.write_text(yaml.safe_dump(to_dict(world)))
     argv = ["sweep", "--tasks", "shelf", "--methods", "rc", "--seeds", "0", "--timesteps",
             "256", "--out", str(other), "--task-config", str(cfg)]  # fmt: skip
     assert main(argv) == 1
