@@ -10,17 +10,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from rc_bullet.config import (
-    ConfigError,
-    SceneConfig,
-    TaskConfig,
-    TrainConfig,
-    from_dict,
-    load_yaml,
-    read_yaml_mapping,
-)
+from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig
 from rc_bullet.registration import task_names
 from rc_bullet.scene import LAYOUTS, SceneError
+from rc_bullet.schema import ConfigError, from_dict, load_yaml, read_yaml_mapping
 from rc_bullet.vocab import METHODS, OBJECT_SHAPES
 
 

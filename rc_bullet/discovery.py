@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from rc_bullet.config import TaskConfig, from_dict, to_dict
+from rc_bullet.config import TaskConfig
 from rc_bullet.files import (
     assembled_dir,
     fsync_files,
@@ -35,6 +35,7 @@ from rc_bullet.files import (
     sha256_file,
 )
 from rc_bullet.rollout import episode_rng
+from rc_bullet.schema import from_dict, to_dict
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference

@@ -22,12 +22,13 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from rc_bullet.config import TaskConfig, TrainConfig, from_dict, load_yaml, with_overrides
+from rc_bullet.config import TaskConfig, TrainConfig
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryEnv, RecoveryMDP, run_recovery
 from rc_bullet.files import write_json
 from rc_bullet.lazy import Preconditions
 from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
+from rc_bullet.schema import from_dict, load_yaml, with_overrides
 from rc_bullet.snapshot import DiskSnapshot, Snapshot
 from rc_bullet.software import versions
 from rc_bullet.stats import mean_ci, wilson

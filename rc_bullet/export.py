@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from rc_bullet.config import to_dict
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP
 from rc_bullet.evaluate import load_policy, task_config_of
 from rc_bullet.files import atomic_write
@@ -28,6 +27,7 @@ from rc_bullet.runtime import (
     export_digest,
     rotation_vector,
 )
+from rc_bullet.schema import to_dict
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose

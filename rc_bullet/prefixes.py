@@ -24,9 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rc_bullet.config import ConfigError, TaskConfig, from_dict, to_dict
+from rc_bullet.config import TaskConfig
 from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, sha256_file
 from rc_bullet.rollout import outcome_label
+from rc_bullet.schema import ConfigError, from_dict, to_dict
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
 from rc_bullet.software import versions

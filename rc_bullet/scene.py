@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from rc_bullet.config import LATER, ConfigError, SceneConfig, from_dict, to_dict
+from rc_bullet.config import SceneConfig
+from rc_bullet.schema import LATER, ConfigError, from_dict, to_dict
 from rc_bullet.types import Pose
 from rc_bullet.vocab import ObjectRole
 

@@ -19,9 +19,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from rc_bullet.assets import RobotDescription
-from rc_bullet.config import SimConfig, to_dict
+from rc_bullet.config import SimConfig
 from rc_bullet.files import assembled_dir, fsync_files, read_checked_manifest, sha256_file
 from rc_bullet.scene import SceneError, SceneSpec
+from rc_bullet.schema import to_dict
 
 SNAPSHOT_FORMAT = 1
 _SNAPSHOT_FILES = ("scene.json", "state.bullet", "python_state.json")

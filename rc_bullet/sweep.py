@@ -27,8 +27,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from rc_bullet.config import TaskConfig, TrainConfig, to_dict
+from rc_bullet.config import TaskConfig, TrainConfig
 from rc_bullet.progress import Progress
+from rc_bullet.schema import to_dict
 from rc_bullet.vocab import METHODS, Method
 
 

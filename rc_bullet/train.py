@@ -31,13 +31,14 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
-from rc_bullet.config import TrainConfig, load_yaml, to_dict
+from rc_bullet.config import TrainConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
 from rc_bullet.evaluate import TASK_FILE, Policy, check_run_version, score_records
 from rc_bullet.files import assembled_dir, atomic_write, write_json
 from rc_bullet.lazy import OptionClassifiers, Preconditions
 from rc_bullet.progress import Progress
+from rc_bullet.schema import load_yaml, to_dict
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES
 from rc_bullet.vocab import METHOD_MODES

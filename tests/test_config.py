@@ -2,17 +2,8 @@ import math
 
 import pytest
 
-from rc_bullet.config import (
-    ConfigError,
-    ImpedanceConfig,
-    SceneConfig,
-    SimConfig,
-    TaskConfig,
-    from_dict,
-    load_yaml,
-    to_dict,
-    with_overrides,
-)
+from rc_bullet.config import ImpedanceConfig, SceneConfig, SimConfig, TaskConfig
+from rc_bullet.schema import ConfigError, from_dict, load_yaml, to_dict, with_overrides
 
 
 def test_unknown_key_is_an_error_naming_it():

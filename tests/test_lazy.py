@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from rc_bullet.config import ConfigError, LazyConfig
+from rc_bullet.config import LazyConfig
 from rc_bullet.lazy import OptionClassifiers, Preconditions, choose_threshold, precision_recall
+from rc_bullet.schema import ConfigError
 
 
 def test_choose_threshold_lowest_that_reaches_precision():

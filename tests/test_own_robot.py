@@ -13,18 +13,11 @@ import pytest
 import yaml
 
 from rc_bullet.assets import RobotDescription, assista
-from rc_bullet.config import (
-    ConfigError,
-    ImpedanceConfig,
-    SimConfig,
-    TaskConfig,
-    from_dict,
-    load_yaml,
-    to_dict,
-)
+from rc_bullet.config import ImpedanceConfig, SimConfig, TaskConfig
 from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
 from rc_bullet.rollout import episode_rng, outcome_label
+from rc_bullet.schema import ConfigError, from_dict, load_yaml, to_dict
 from rc_bullet.sim import World
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import SnapshotError, load_snapshot

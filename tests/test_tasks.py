@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rc_bullet.config import ConfigError, SceneConfig, TaskConfig
+from rc_bullet.config import SceneConfig, TaskConfig
 from rc_bullet.registration import task_names
 from rc_bullet.rollout import episode_rng
+from rc_bullet.schema import ConfigError
 from rc_bullet.sim import physics_state
 from rc_bullet.skills import PRIMITIVE_NAMES, Move, primitive_target, run_plan, run_skill
 from rc_bullet.snapshot import SnapshotError, max_state_difference

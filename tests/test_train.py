@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from rc_bullet.cli import main
-from rc_bullet.config import ConfigError, PPOConfig, TaskConfig, TrainConfig, load_yaml, to_dict
+from rc_bullet.config import PPOConfig, TaskConfig, TrainConfig
 from rc_bullet.curves import lazy_savings, steps_to_reach
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
@@ -25,6 +25,7 @@ from rc_bullet.report import (
     recovery_by_type,
     write_report,
 )
+from rc_bullet.schema import ConfigError, load_yaml, to_dict
 from rc_bullet.software import KERNEL_ENV, differences, versions
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import plan_jobs, run_job, wall_times

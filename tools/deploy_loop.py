@@ -17,11 +17,12 @@ import json
 
 import numpy as np
 
-from rc_bullet.config import EnvConfig, TaskConfig, from_dict
+from rc_bullet.config import EnvConfig, TaskConfig
 from rc_bullet.envs import RecoveryMDP
 from rc_bullet.evaluate import eval_rng
 from rc_bullet.prefixes import simulate_prefixes
 from rc_bullet.runtime import Recoverer, RecoveryAction
+from rc_bullet.schema import from_dict
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.vocab import METHOD_MODES
 

@@ -24,10 +24,11 @@ import pybullet_data
 import yaml
 
 from rc_bullet.assets import RobotDescription
-from rc_bullet.config import TaskConfig, to_dict
+from rc_bullet.config import TaskConfig
 from rc_bullet.registration import task_names
 from rc_bullet.robot import ArmModel
 from rc_bullet.rollout import run_nominal
+from rc_bullet.schema import to_dict
 from rc_bullet.tasks import TASK_CLASSES, make_task
 
 READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)  # rad: Franka's ready pose, hand down

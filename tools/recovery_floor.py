@@ -26,11 +26,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rc_bullet.config import LazyConfig, TaskConfig, load_yaml
+from rc_bullet.config import LazyConfig, TaskConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, StateValue, run_recovery
 from rc_bullet.evaluate import eval_rng, with_target_object
 from rc_bullet.lazy import Preconditions
+from rc_bullet.schema import load_yaml
 from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
 from rc_bullet.tasks import TASK_CLASSES, ShelfTask, Task, make_task
 from rc_bullet.types import FailureEvent

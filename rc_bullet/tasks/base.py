@@ -19,11 +19,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from rc_bullet.config import ConfigError, TaskConfig, from_dict
+from rc_bullet.config import TaskConfig
 from rc_bullet.control import ArmController
 from rc_bullet.detect import FailureDetector
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import Layout, SceneSpec, sample_scene
+from rc_bullet.schema import ConfigError, from_dict
 from rc_bullet.sim import World
 from rc_bullet.skills import Skill
 from rc_bullet.snapshot import DiskSnapshot, Snapshot, SnapshotError
