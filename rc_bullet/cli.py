@@ -13,7 +13,7 @@ from pathlib import Path
 from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig
 from rc_bullet.registration import task_names
 from rc_bullet.scene import LAYOUTS, SceneError
-from rc_bullet.schema import ConfigError, from_dict, load_yaml, read_yaml_mapping
+from rc_bullet.schema import ConfigError, from_dict, load_yaml, read_yaml_mapping, to_dict
 from rc_bullet.vocab import METHODS, OBJECT_SHAPES
 
 
@@ -47,7 +47,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from rc_bullet.discovery import discover
     from rc_bullet.evaluate import evaluate
     from rc_bullet.report import write_report
-    from rc_bullet.sweep import failures_dir, run_dir
+    from rc_bullet.rundir import failures_dir, read_curve, run_dir
     from rc_bullet.train import train
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="rc_bullet_demo_"))
@@ -79,7 +79,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print(f"[2/4] training RC (PPO, paper settings) for {args.timesteps} control steps -> {run}")
     result = train(cfg, run)
     curve = ", ".join(
-        f"{p['test_success']:.0%}" for p in json.loads((run / "curve.json").read_text())
+        f"{p['test_success']:.0%}" for p in read_curve(run)
     )
     print(f"      test-split recovery success along training: {curve} {stamp()}")
     print(f"[3/4] evaluating Nom and Nom+RC on {args.episodes} fresh episodes")
@@ -125,7 +125,7 @@ def _progress(label: str, total: int, quiet: bool):
 
 
 def cmd_nominal(args: argparse.Namespace) -> int:
-    from rc_bullet.rollout import run_nominal
+    from rc_bullet.episodes import run_nominal
     from rc_bullet.tasks import make_task
 
     show = _progress(f"nominal {args.task}", args.episodes, args.quiet)
@@ -211,7 +211,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             f"{len(frames)} frames -> {args.out}"
         )
         return 0
-    from rc_bullet.evaluate import eval_rng, load_policy, task_config_of
+    from rc_bullet.episodes import eval_rng
+    from rc_bullet.evaluate import load_policy, task_config_of
 
     policy = load_policy(args.policy)
     if policy.cfg.task != args.task:
@@ -246,20 +247,39 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _train_config(args: argparse.Namespace) -> TrainConfig:
     """Defaults <- --config YAML <- the flags given on the command line."""
+    failures = getattr(args, "failures", None)
     overrides = {
         k: v
         for k, v in {
             "task": args.task,
             "method": args.method,
-            "failures": str(args.failures) if args.failures else None,
-            "timesteps": args.timesteps,
-            "seed": args.seed,
+            "failures": str(failures) if failures else None,
+            "timesteps": getattr(args, "timesteps", None),
+            "seed": getattr(args, "seed", None),
         }.items()
         if v is not None
     }
     if args.config:
         return load_yaml(TrainConfig, args.config, overrides)
     return from_dict(TrainConfig, overrides)
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    """Print the configuration in force, every default written out, as YAML that the
+    matching flag reads back unchanged."""
+    import yaml
+
+    from rc_bullet.tasks import TASK_CLASSES
+
+    if args.of == "task":
+        cfg = load_yaml(TaskConfig, args.task_config) if args.task_config else None
+        data = to_dict(TASK_CLASSES[args.task].resolve(cfg))
+    else:
+        if args.task_config:
+            raise ValueError("--task-config goes with --of task")
+        data = to_dict(_train_config(args))
+    print(yaml.safe_dump(data, sort_keys=False), end="")
+    return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -460,6 +480,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
+    cf = sub.add_parser(
+        "config",
+        help="print the configuration a run would use, every default written out, as YAML",
+        description="Print the configuration in force as YAML: --of train (the default) the "
+        "TrainConfig that train/sweep --config read back; --of task the task's resolved "
+        "TaskConfig (its detector, noise and params filled in) that discover/nominal/evaluate "
+        "--config and sweep --task-config read back.",
+    )
+    cf.add_argument("--task", choices=task_names(), required=True)
+    cf.add_argument("--method", choices=METHODS, default=None)
+    cf.add_argument("--of", choices=("train", "task"), default="train")
+    cf.add_argument("--config", type=Path, default=None, help="YAML file of TrainConfig keys")
+    cf.add_argument("--task-config", type=Path, default=None, help="YAML of TaskConfig keys")
+    cf.set_defaults(func=cmd_config)
+
     x = sub.add_parser("export", help="a trained run as plain arrays for rc_bullet.runtime")
     x.add_argument("run", type=Path, help="a complete run directory (rc, lazy-rc or rlr)")
     x.add_argument("--out", type=Path, required=True, help="the export file (.npz)")
@@ -479,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument(
         "--config",
         help="YAML file of TaskConfig keys laid over the trained ones (a deliberate "
-        "mismatch, e.g. sim: {object_spinning_friction: 0.03}); eval.json is not written",
+        "mismatch, e.g. sim: {object_friction: 0.5}); eval.json is not written",
     )
     e.add_argument(
         "--prefixes",

@@ -37,17 +37,15 @@ class SimConfig:
     # weight (the in-hand slip and the drops of objects held off their centre of mass); 0.01
     # is a pad patch of about 1.5 cm radius
     finger_spinning_friction: float = 0.01
-    # torsional friction of the movable objects (m), added to the pads' in Bullet's combined
-    # coefficient (pad spinning x object friction + object spinning x pad friction): a knob
-    # for how well a grasp resists turning about the jaw axis where a pad meets a curved
-    # object at one point (0: Bullet's default, the tasks' value)
-    object_spinning_friction: float = dataclasses.field(default=0.0, metadata=LATER)
+    REMOVED: typing.ClassVar[dict[str, Any]] = {"object_spinning_friction": 0.0}
 
     def __post_init__(self) -> None:
         _positive(self, "time_step", "control_hz", "solver_iterations", "finger_friction")
-        for name in ("finger_spinning_friction", "object_spinning_friction"):
-            if not getattr(self, name) >= 0:
-                raise ConfigError(f"SimConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if not self.finger_spinning_friction >= 0:
+            raise ConfigError(
+                f"SimConfig.finger_spinning_friction must be >= 0, got "
+                f"{self.finger_spinning_friction}"
+            )
         if self.time_step > 1.0 / 240.0 + 1e-12:
             raise ConfigError(f"SimConfig.time_step must be <= 1/240 s, got {self.time_step}")
         ratio = 1.0 / (self.control_hz * self.time_step)
@@ -82,15 +80,8 @@ class ImpedanceConfig:
     thrice. ``D(q)`` is the damping that gives every Cartesian mode the ``damping_ratio``
     for the arm's Cartesian inertia at ``q`` (double diagonalisation, Albu-Schaeffer et al.
     2003); it is recomputed once per control step. ``max_position_error`` (m) and
-    ``max_rotation_error`` (rad) clip the error so a far goal gives a bounded force.
-    ``torque_every`` is how many physics steps each evaluation of the law is held for.
-    ``model_every`` is how many physics steps (within a control step) one evaluation of the
-    arm's model (TCP pose, Jacobian, gravity) serves: in between, the error moves with the
-    held Jacobian, ``e = e_k - J_k (q - q_k)``, and the velocity is ``J_k dq``, both from the
-    state measured at every physics step, so stiffness and damping act at the physics rate.
-    1 (the default, the tasks' law) evaluates the model at every physics step; the control
-    rate's ``substeps`` (12) evaluates it once per control step, at the start of each (larger
-    values act as ``substeps``): the loop runs about 1.3x faster (``tools/bench.py``).
+    ``max_rotation_error`` (rad) clip the error so a far goal gives a bounded force. The law
+    is evaluated, the arm's model with it, at every physics step.
     Within ``limit_margin`` (rad) of a joint limit a spring-damper of natural frequency
     ``limit_frequency`` (rad/s, scaled by the joint's own inertia) pushes the joint back, so a
     goal near the workspace edge cannot drive it into the stop. ``null_frequency`` (rad/s):
@@ -103,11 +94,11 @@ class ImpedanceConfig:
     max_position_error: float = 0.05
     max_rotation_error: float = 0.5
     max_torque: float = 150.0
-    torque_every: int = 1
     limit_margin: float = 0.15
     limit_frequency: float = 100.0
-    model_every: int = dataclasses.field(default=1, metadata=LATER)
     null_frequency: float = dataclasses.field(default=10.0, metadata=LATER)
+
+    REMOVED: typing.ClassVar[dict[str, Any]] = {"torque_every": 1, "model_every": 1}
 
     def __post_init__(self) -> None:
         if not self.null_frequency >= 0:
@@ -116,7 +107,7 @@ class ImpedanceConfig:
             )
         gains = ("stiffness_position", "stiffness_rotation", "damping_ratio", "max_torque")
         limits = ("max_position_error", "max_rotation_error", "limit_margin", "limit_frequency")
-        _positive(self, *gains, *limits, "torque_every", "model_every")
+        _positive(self, *gains, *limits)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -365,17 +356,16 @@ class PPOConfig:
 
 @dataclasses.dataclass(frozen=True)
 class LazyConfig:
-    """Precision-thresholded option classifiers (Lazy RC) and precondition models (PP).
+    """Lazy RC's precision-thresholded option classifiers.
 
     An option's classifier is used only while a threshold reaching ``precision`` on the
     calibration split also reaches it on the separate confirmation split, with at least
     ``min_samples`` outcomes and ``min_class`` of each class. Even then the real rollout runs
     with probability ``real_prob``. ``holdout`` is the fraction of outcomes held out for each of
     the two splits; ``min_predicted`` the fewest predicted positives a split must have for its
-    precision to count. ``threshold_z``: the threshold's calibration precision is judged by
-    its Wilson lower bound this many standard errors down (1: about 19 correct positives
-    before 0.95 can count; 0: the point estimate, the paper's "precision >= 0.95 on held-out
-    data"); the confirmation split is always judged by its point estimate. LightGBM:
+    precision to count. The threshold's calibration precision is judged by its Wilson lower
+    bound one standard error down (about 19 correct positives before 0.95 can
+    count); the confirmation split is judged by its point estimate. LightGBM:
     ``n_estimators`` trees of ``num_leaves`` leaves.
     """
 
@@ -385,11 +375,12 @@ class LazyConfig:
     min_class: int = 20
     holdout: float = 0.2
     min_predicted: int = 5
-    threshold_z: float = 1.0
     n_estimators: int = 50
     num_leaves: int = 7
     learning_rate: float = 0.1
     min_child_samples: int = 10
+
+    REMOVED: typing.ClassVar[dict[str, Any]] = {"threshold_z": 1.0}
 
     def __post_init__(self) -> None:
         _positive(self, "min_samples", "min_class", "min_predicted", "n_estimators")
@@ -400,10 +391,24 @@ class LazyConfig:
             raise ConfigError(f"LazyConfig.real_prob must be in [0, 1], got {self.real_prob}")
         if not 0.0 < self.holdout < 0.5:
             raise ConfigError(f"LazyConfig.holdout must be in (0, 0.5), got {self.holdout}")
-        if not (math.isfinite(self.threshold_z) and self.threshold_z >= 0.0):
-            raise ConfigError(
-                f"LazyConfig.threshold_z must be finite and >= 0, got {self.threshold_z}"
-            )
+
+
+@dataclasses.dataclass(frozen=True)
+class PPConfig:
+    """PP's precondition models, fit once on the discovery trajectories and then frozen
+    (:mod:`rc_bullet.preconditions`): LightGBM, ``n_estimators`` trees of ``num_leaves``
+    leaves; ``heldout`` is the fraction of runs held out to report each model's accuracy."""
+
+    n_estimators: int = 50
+    num_leaves: int = 7
+    learning_rate: float = 0.1
+    min_child_samples: int = 10
+    heldout: float = 0.2
+
+    def __post_init__(self) -> None:
+        _positive(self, "n_estimators", "num_leaves", "learning_rate", "min_child_samples")
+        if not 0.0 < self.heldout < 1.0:
+            raise ConfigError(f"PPConfig.heldout must be in (0, 1), got {self.heldout}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -433,6 +438,7 @@ class TrainConfig:
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
     lazy: LazyConfig = LazyConfig()
+    pp: PPConfig = PPConfig()
 
     def __post_init__(self) -> None:
         _positive(self, "timesteps", "eval_every", "checkpoint_every", "torch_threads")

@@ -1,8 +1,7 @@
 """Cartesian impedance control of the TCP and force-limited gripper commands.
 
-The law, evaluated from the measured state before every physics step (held for
-``torque_every`` of them) with PyBullet's motors off (the model, J and g, may be held for
-``model_every`` physics steps, the error then moving with the held J)::
+The law, evaluated from the measured state before every physics step with PyBullet's motors
+off::
 
     e   = [p_goal - p ; log(R_goal R^T)]          (world frame, clipped)
     v   = J(q) dq                                  (LOCAL_WORLD_ALIGNED at the TCP)
@@ -75,9 +74,7 @@ class ArmController:
         self._lower_list = self._lower_soft.tolist()
         self._upper_list = self._upper_soft.tolist()
         self._physics_step = 0
-        self._held = np.zeros(len(self._arm))
         n = len(self._arm)
-        self._hold_a, self._hold_b = np.zeros((6 + n, 2 * n)), np.zeros(6 + n)  # model_every
         self._posture = np.array(desc.home) if n > 6 and g.null_frequency > 0 else None
         self._null = np.zeros((n, n))
         self.set_goal(self.tcp_pose())
@@ -167,53 +164,12 @@ class ArmController:
         before every physics step, so it keeps to few NumPy calls."""
         k = self._physics_step
         self._physics_step = k + 1
-        gains = self.gains
-        if k % gains.torque_every:
-            return self._held
-        if k % gains.model_every:
-            return self._held_model_law(q, dq)
         e_pos, e_rot, jac, g = self.model.task_state(q, *self._goal_cache)
         if k == 0:
             self._update_damping(q, jac)
-        if gains.model_every > 1:
-            self._hold_model(q, jac, e_pos, e_rot, g)
-            return self._held_model_law(q, dq)  # at q_k it is this law (to rounding)
         self._clip(e_pos, e_rot)
         wrench = self._k * np.concatenate([e_pos, e_rot]) - self._damping @ (jac @ dq)
         return self._finish(jac.T @ wrench + g, q, dq)
-
-    def _hold_model(
-        self, q: np.ndarray, jac: np.ndarray, e_pos: np.ndarray, e_rot: np.ndarray, g: np.ndarray
-    ) -> None:
-        """Keep the model evaluated at ``q`` for the physics steps until the next evaluation.
-
-        With ``e(q) ~ e_k - J_k (q - q_k)`` the unclipped law is affine in ``x = [q; dq]``,
-        so one matrix product gives both the error (to test the clip) and the torques:
-        ``[e; tau] = b - A x`` with ``A = [[J, 0], [J^T K J, J^T D J]]``."""
-        n = len(q)
-        a, b = self._hold_a, self._hold_b
-        b[:3], b[3:6] = e_pos, e_rot
-        b[:6] += jac @ q  # e_k + J_k q_k
-        jac_t_k = jac.T * self._k
-        a[:6, :n] = jac
-        np.matmul(jac_t_k, jac, out=a[6:, :n])
-        np.matmul(jac.T @ self._damping, jac, out=a[6:, n:])
-        b[6:] = jac_t_k @ b[:6] + g
-        self._model_hold = (jac_t_k, g)
-        self._clip_sq = (self._max_position_error**2, self.gains.max_rotation_error**2)
-
-    def _held_model_law(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """The law between two evaluations of the model (``ImpedanceConfig.model_every``)."""
-        y = self._hold_b - self._hold_a @ np.concatenate((q, dq))
-        e0, e1, e2, e3, e4, e5 = y[:6].tolist()
-        pos_sq, rot_sq = self._clip_sq
-        if e0 * e0 + e1 * e1 + e2 * e2 <= pos_sq and e3 * e3 + e4 * e4 + e5 * e5 <= rot_sq:
-            return self._finish(y[6:], q, dq)
-        jac_t_k, g = self._model_hold
-        e = y[:6]
-        self._clip(e[:3], e[3:])  # views: scaled in place
-        n = len(q)
-        return self._finish(jac_t_k @ e - self._hold_a[6:, n:] @ dq + g, q, dq)
 
     def _clip(self, e_pos: np.ndarray, e_rot: np.ndarray) -> None:
         """Scale the position (m) and rotation (rad) errors in place to their bounds."""
@@ -244,7 +200,6 @@ class ArmController:
         if max(taus) > limit or min(taus) < -limit:
             # np.clip's dispatch costs more than the two ufuncs it amounts to
             tau = np.minimum(np.maximum(tau, -limit), limit)
-        self._held = tau
         return tau
 
     def torque(self) -> np.ndarray:

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from rc_bullet.config import TaskConfig
+from rc_bullet.episodes import SPLIT, episode_rng, stream_rng
 from rc_bullet.files import (
     assembled_dir,
     fsync_files,
@@ -34,7 +35,6 @@ from rc_bullet.files import (
     read_checked_manifest,
     sha256_file,
 )
-from rc_bullet.rollout import episode_rng
 from rc_bullet.schema import from_dict, to_dict
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
@@ -186,9 +186,7 @@ def _discover_into(
         run_failure=arr(run_failure, "U16"),
     )
     ids = [r["id"] for r in records]
-    order = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31,))).permutation(
-        len(ids)
-    )
+    order = stream_rng(seed, SPLIT).permutation(len(ids))
     n_train = round(TRAIN_FRACTION * len(ids))
     split = {
         "train": sorted(ids[i] for i in order[:n_train]),

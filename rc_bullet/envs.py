@@ -265,11 +265,10 @@ class RecoveryEnv(gym.Env):
 
     ## Version History
     - v4 (the shelf only; the cluttered shelf stays v3): the observation in the nominal
-      model's frame (``ShelfParams.observe_relative``) with a 3 mm dead band on the finger
-      opening (``opening_tolerance``): the same information about the box as v3's, while an
-      unseen can's or bottle's failure states read like the box's. Dynamics, reward and
-      actions as v3's; ``params: {observe_relative: false, opening_tolerance: 0}`` gives v3's
-      observation.
+      model's frame (``ShelfTask.relative_observation``) with a 3 mm dead band on the finger
+      opening (``ShelfTask.opening_band``): the same information about the box as v3's, while
+      an unseen can's or bottle's failure states read like the box's. Dynamics, reward and
+      actions as v3's.
     - v3 (shelf tasks only; the cluttered shelf's v3 came one release after the shelf's):
       the slip monitor is on (``DetectorConfig.slip_alone``): a held object turned more than
       10 deg in the hand ends the nominal plan as a "slip" failure even below the 30 N force

@@ -1,18 +1,14 @@
 """Evaluation as the paper does it: fresh random episodes, the nominal plan first, the recovery
-policy from the live failure, task success at the end.
-
-Evaluation episodes draw from ``SeedSequence(seed, spawn_key=(EVAL_STREAM, i))``, a stream
-that failure discovery (``spawn_key=(i,)``) never uses, so no evaluation episode is a training
-failure whatever the seeds.
+policy from the live failure, task success at the end. The episodes and their seed stream are
+:mod:`rc_bullet.episodes`' (:func:`~rc_bullet.episodes.evaluation_episodes`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 import typing
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,25 +18,19 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+from rc_bullet import rundir
 from rc_bullet.config import TaskConfig, TrainConfig
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryEnv, RecoveryMDP, run_recovery
+from rc_bullet.episodes import evaluation_episodes
 from rc_bullet.files import write_json
-from rc_bullet.lazy import Preconditions
-from rc_bullet.prefixes import NominalPrefixes, nominal_prefixes, simulate_prefixes
-from rc_bullet.schema import from_dict, load_yaml, with_overrides
-from rc_bullet.snapshot import DiskSnapshot, Snapshot
+from rc_bullet.preconditions import Preconditions
+from rc_bullet.prefixes import nominal_prefixes
+from rc_bullet.schema import with_overrides
 from rc_bullet.software import versions
 from rc_bullet.stats import mean_ci, wilson
-from rc_bullet.tasks import TASK_CLASSES, Task, check_task_version, make_task
+from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.vocab import METHOD_MODES, OBJECT_SHAPES, Mode, ObjectShape
-
-EVAL_STREAM = 7_000_001
-
-
-def eval_rng(seed: int, index: int) -> np.random.Generator:
-    """The generator of evaluation episode ``index`` of a run seeded ``seed``."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(EVAL_STREAM, index)))
 
 
 class _Spaces(gym.Env):
@@ -86,23 +76,12 @@ class Policy:
         return lambda state: int(np.argmax(pre.predict(state)))
 
 
-TASK_FILE = "task.json"  # {"task", "version"}: the task code a run was trained against
-
-
-def check_run_version(run: str | Path, task: str) -> None:
-    """Refuse a run of ``task`` trained against another version of its code (runs from before
-    versions were recorded have no ``task.json``: version 0)."""
-    path = Path(run) / TASK_FILE
-    version = json.loads(path.read_text())["version"] if path.exists() else 0
-    check_task_version(task, int(version), str(run))
-
-
-def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
+def load_policy(run: str | Path, model_file: str = rundir.MODEL) -> Policy:
     """Load ``RUN/model.zip`` (or a checkpoint's), its VecNormalize statistics and, for PP,
     its precondition models."""
     run = Path(run)
-    cfg = load_yaml(TrainConfig, run / "config.yaml")
-    check_run_version(run, cfg.task)
+    cfg = rundir.read_config(run)
+    rundir.check_version(run, cfg.task)
     model_path = run / model_file
     if not model_path.exists():
         raise FileNotFoundError(f"{model_path}: no trained model (is the run complete?)")
@@ -114,26 +93,27 @@ def load_policy(run: str | Path, model_file: str = "model.zip") -> Policy:
         )
     n_obs, n_actions = int(obs_shape[0]), int(actions.n)
     venv = DummyVecEnv([lambda: _Spaces(n_obs, n_actions)])
-    normalizer = VecNormalize.load(str(model_path.with_name("vecnormalize.pkl")), venv)
+    normalizer = VecNormalize.load(str(model_path.with_name(rundir.NORMALIZER)), venv)
     normalizer.training, normalizer.norm_reward = False, False
     pre = None
     if cfg.method == "pp":
         n_skills = len(TASK_CLASSES[cfg.task].skill_names)
-        pre = Preconditions.load(run / "preconditions", n_skills)
+        pre = Preconditions.load(run / rundir.PRECONDITIONS, n_skills)
     return Policy(run, cfg, model, normalizer, pre)
 
 
 def task_config_of(policy: Policy) -> TaskConfig:
     """The task configuration the policy was trained under: ``RUN/task_config.json``, else
     that of its failure dataset."""
-    path = policy.run / "task_config.json"
-    if path.exists():
-        return from_dict(TaskConfig, json.loads(path.read_text()), where=str(path))
+    cfg = rundir.read_task_config(policy.run)
+    if cfg is not None:
+        return cfg
     try:
         return FailureDataset(policy.cfg.failures).task_config
     except DatasetError as e:
         raise FileNotFoundError(
-            f"{path} is missing and the run's dataset is unreadable: {e}"
+            f"{policy.run / rundir.TASK_CONFIG} is missing and the run's dataset is "
+            f"unreadable: {e}"
         ) from None
 
 
@@ -164,7 +144,7 @@ def evaluate(
     and ``eval.json`` is not written (the run's own evaluation stays what reports read).
     ``config_overrides`` (TaskConfig keys, nested as in a config file) are laid over the
     trained task configuration, a deliberate mismatch as ``target_object`` is (for example
-    ``{"sim": {"object_spinning_friction": 0.03}}``); the result then has
+    ``{"sim": {"object_friction": 0.5}}``); the result then has
     ``"config_overrides"`` and ``eval.json`` is not written either.
     """
     if episodes < 1:
@@ -184,10 +164,6 @@ def evaluate(
         cfg = with_overrides(cfg, config_overrides, where="evaluation overrides")
         save = False
     start = time.perf_counter()
-
-    def rng_of(i: int) -> np.random.Generator:
-        return eval_rng(seed, i)
-
     task = make_task(task_name, cfg)
     nominal, failed = 0, 0
     recovered = [0] * len(policies)
@@ -207,18 +183,18 @@ def evaluate(
         cache = (
             None
             if prefixes is None
-            else nominal_prefixes(prefixes, task_name, cfg, seed, episodes, rng_of)
+            else nominal_prefixes(prefixes, task_name, cfg, seed, episodes)
         )
-        for i, outcome, noise_seed, state in _prefixes(task, episodes, rng_of, cache):
+        for ep in evaluation_episodes(task, episodes, seed, cache):
+            i, outcome = ep.index, ep.outcome
             if outcome == "success":
                 nominal += 1
-            elif state is not None:
+            elif ep.state is not None:
                 failed += 1
-                snap = state()
+                snap = ep.state()
                 for j, p in enumerate(policies):
                     t = time.perf_counter()
-                    task.restore(snap)
-                    task.begin_recovery(np.random.default_rng(noise_seed))
+                    ep.begin_recovery(task, snap)
                     mdp = RecoveryMDP(task, p.cfg.env, p.mode)
                     rec = run_recovery(mdp, p.act, p.finisher())
                     ok = rec.success
@@ -264,7 +240,7 @@ def evaluate(
         per_run.append(entry)
         if save:
             write_json(
-                eval_file(p.run, episodes, seed),
+                rundir.eval_file(p.run, episodes, seed),
                 {
                     "task": task_name,
                     "episodes": episodes,
@@ -310,45 +286,6 @@ def with_target_object(task_name: str, cfg: TaskConfig, target_object: str) -> T
     return dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, target_shape=shape))
 
 
-def eval_file(run: Path, episodes: int, seed: int) -> Path:
-    """Where an evaluation of ``run`` with these settings is written (see :func:`evaluate`)."""
-    main = run / "eval.json"
-    try:
-        old = json.loads(main.read_text())
-    except (OSError, ValueError):
-        return main
-    if old.get("episodes") == episodes and old.get("seed") == seed:
-        return main
-    return run / f"eval-n{episodes}-seed{seed}.json"
-
-
-_State = Callable[[], Snapshot | DiskSnapshot]
-
-
-def _prefixes(
-    task: Task,
-    episodes: int,
-    rng_of: Callable[[int], np.random.Generator],
-    cache: NominalPrefixes | None,
-) -> Iterator[tuple[int, str, int | None, _State | None]]:
-    """``(index, outcome, noise_seed, state)`` per episode, ``state()`` giving the snapshot
-    of its live failure (``None`` without one): read from ``cache``, or simulated now in
-    ``task``."""
-    if cache is not None:
-        for p in cache:
-            yield p.index, p.outcome, p.noise_seed, p.load if p.failed else None
-        return
-    for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
-        if noise_seed is None:
-            yield i, outcome, None, None
-        else:
-            yield i, outcome, noise_seed, _held(task.save())
-
-
-def _held(snap: Snapshot) -> _State:
-    return lambda: snap
-
-
 def score_records(
     env: RecoveryEnv, act: Callable[[np.ndarray], int], finish: Callable[[np.ndarray], int] | None
 ) -> tuple[float, int]:
@@ -364,9 +301,7 @@ def score_records(
 
 
 __all__ = [
-    "EVAL_STREAM",
     "Policy",
-    "eval_rng",
     "evaluate",
     "load_policy",
     "score_records",

@@ -1,5 +1,5 @@
-"""LightGBM models of option success: Lazy RC's precision-thresholded classifiers and PP's
-frozen preconditions. The only module that imports LightGBM.
+"""Lazy RC's precision-thresholded classifiers of option success (LightGBM, through
+:mod:`rc_bullet.gbm`).
 
 Lazy RC (:class:`OptionClassifiers`): one classifier per nominal option on (observation at
 the option's start -> the option succeeded), refit as real outcomes accumulate. Every outcome
@@ -7,10 +7,6 @@ is assigned once, at random, to the fit, calibration or confirmation part. The p
 threshold is the lowest one whose precision on the calibration part reaches the target
 (:func:`choose_threshold`); the classifier is used only while the confirmation part, which
 played no role in the choice, also shows that precision.
-
-PP (:class:`Preconditions`): per skill k, V_k(s) = P(the plan suffix from k succeeds | s),
-fit once on the states the discovery runs visited during skill k, labelled with their run's
-outcome, then frozen.
 """
 
 from __future__ import annotations
@@ -20,38 +16,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import lightgbm as lgb
 import numpy as np
 
+from rc_bullet import gbm
 from rc_bullet.config import LazyConfig
 from rc_bullet.stats import wilson_bounds
 
 FIT, CALIBRATE, CONFIRM = 0, 1, 2
-
-
-def _params(cfg: LazyConfig, seed: int) -> dict[str, Any]:
-    return {
-        "objective": "binary",
-        "num_leaves": cfg.num_leaves,
-        "learning_rate": cfg.learning_rate,
-        "min_child_samples": cfg.min_child_samples,
-        "min_data_in_bin": 1,
-        "num_threads": 1,
-        "deterministic": True,
-        "force_row_wise": True,
-        "seed": seed,
-        "verbose": -1,
-    }
-
-
-def _fit(x: np.ndarray, y: np.ndarray, cfg: LazyConfig, seed: int) -> lgb.Booster:
-    data = lgb.Dataset(x, y.astype(float), params={"verbose": -1, "min_data_in_bin": 1})
-    return lgb.train(_params(cfg, seed), data, num_boost_round=cfg.n_estimators)
-
-
-def _predict(model: lgb.Booster, x: np.ndarray) -> np.ndarray:
-    """The model's probabilities for the rows of ``x``, as a float array."""
-    return np.asarray(model.predict(x), dtype=float)
+# the calibration precision is judged by its Wilson lower bound this many standard errors
+# down: a few lucky points on a noisy precision curve cannot lower the threshold
+THRESHOLD_Z = 1.0
 
 
 def precision_recall(p: np.ndarray, y: np.ndarray, threshold: float) -> tuple[float, float, int]:
@@ -130,7 +104,7 @@ class OptionClassifiers:
         self._y: list[list[int]] = [[] for _ in range(n_options)]
         self._part: list[list[int]] = [[] for _ in range(n_options)]
         self._steps: list[list[int]] = [[] for _ in range(n_options)]
-        self.models: list[lgb.Booster | None] = [None] * n_options
+        self.models: list[gbm.Model | None] = [None] * n_options
         self.stats = [OptionStats() for _ in range(n_options)]
         self._fitted_at = [0] * n_options
 
@@ -142,7 +116,7 @@ class OptionClassifiers:
         model = self.models[option]
         if model is None:
             return 0.0
-        return float(_predict(model, np.asarray(obs, dtype=float).reshape(1, -1))[0])
+        return float(gbm.predict(model, np.asarray(obs, dtype=float).reshape(1, -1))[0])
 
     def lazy_success(self, option: int, obs: np.ndarray, rng: np.random.Generator) -> bool:
         st = self.stats[option]
@@ -184,17 +158,18 @@ class OptionClassifiers:
             if len(set(y[fit].tolist())) < 2:
                 continue
             x = np.stack(self._x[k])
-            model = _fit(x[fit], y[fit], cfg, self.seed)
+            model = gbm.fit(x[fit], y[fit], cfg, self.seed)
             self.models[k] = model
             cal, con = part == CALIBRATE, part == CONFIRM
             t = choose_threshold(
-                _predict(model, x[cal]), y[cal], cfg.precision, cfg.min_predicted, cfg.threshold_z
+                gbm.predict(model, x[cal]), y[cal], cfg.precision, cfg.min_predicted, THRESHOLD_Z
             )
             if t is None:
                 continue
             st.threshold = t
-            st.calib_precision, _, _ = precision_recall(_predict(model, x[cal]), y[cal], t)
-            st.precision, st.recall, n_pred = precision_recall(_predict(model, x[con]), y[con], t)
+            st.calib_precision, _, _ = precision_recall(gbm.predict(model, x[cal]), y[cal], t)
+            p_con = gbm.predict(model, x[con])
+            st.precision, st.recall, n_pred = precision_recall(p_con, y[con], t)
             st.active = n_pred >= cfg.min_predicted and st.precision >= cfg.precision
 
     def log(self) -> list[dict[str, Any]]:
@@ -230,113 +205,9 @@ class OptionClassifiers:
         self.refit()
 
 
-PRECONDITION_INPUTS = "privileged_state"  # what PP's models read: Task.privileged_state
-
-
-def precondition_samples(
-    traj: dict[str, np.ndarray],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """What PP's preconditions learn from, in a dataset's trajectories: every recorded and
-    skill-start privileged state, its skill index, its run and the run's success (0/1)."""
-    if "state" not in traj:
-        raise ValueError(
-            "the failure dataset's trajectories have no privileged states ('state'), which"
-            " PP's preconditions learn from: it predates them; discover it again"
-        )
-    states = np.concatenate([traj["state"], traj["start_state"]])
-    skill = np.concatenate([traj["obs_skill"], traj["start_skill"]])
-    run = np.concatenate([traj["obs_run"], traj["start_run"]])
-    return states, skill, run, traj["run_success"][run].astype(int)
-
-
-class Preconditions:
-    """PP's frozen per-skill success models (an :class:`rc_bullet.envs.StateValue`)."""
-
-    def __init__(self, models: list[lgb.Booster]) -> None:
-        self.models = models
-
-    @classmethod
-    def fit(
-        cls, traj: dict[str, np.ndarray], n_skills: int, cfg: LazyConfig, seed: int = 0
-    ) -> tuple[Preconditions, list[dict[str, float]]]:
-        """Fit V_k on the discovery trajectories; returns the models and, per skill, the
-        sample counts and the accuracy on a held-out fifth of the runs.
-
-        V_k learns from the privileged states (``Task.privileged_state``: the observation plus
-        the target's true pose, as the authors' value functions read the true state) of skill
-        k, labelled with the run's success. Where those
-        hold one outcome only (every run that reached skill k succeeded: pick-place's GoToGoal
-        and Place), it also learns from the states of the skills before k as failures (the
-        plan had not yet made k's precondition hold there), so that it separates the states
-        from which the suffix can succeed; the report says so (``"earlier_as_failures"``).
-        """
-        obs, skill, run, run_label = precondition_samples(traj)
-        held = np.random.default_rng(seed).random(len(traj["run_success"])) < 0.2
-        models, report = [], []
-        for k in range(n_skills):
-            sel, label = skill == k, run_label
-            earlier = len(set(label[sel].tolist())) < 2
-            if earlier:
-                sel = skill <= k
-                label = np.where(skill == k, run_label, 0)
-            if len(set(label[sel].tolist())) < 2:
-                raise ValueError(
-                    f"skill {k}: the trajectories hold only one outcome, also with the earlier"
-                    " skills' states; discover more runs"
-                )
-            fit = sel & ~held[run]
-            test = sel & held[run]
-            model = _fit(obs[fit], label[fit], cfg, seed)
-            acc = (
-                float(np.mean((_predict(model, obs[test]) >= 0.5) == label[test]))
-                if test.any()
-                else float("nan")
-            )
-            models.append(model)
-            report.append(
-                {
-                    "samples": int(sel.sum()),
-                    "positives": int(label[sel].sum()),
-                    "heldout_accuracy": acc,
-                    "earlier_as_failures": earlier,
-                }
-            )
-        return cls(models), report
-
-    def predict(self, obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, dtype=float).reshape(1, -1)
-        return np.array([float(_predict(m, x)[0]) for m in self.models])
-
-    def save(self, directory: Path) -> None:
-        directory.mkdir(parents=True, exist_ok=True)
-        for k, m in enumerate(self.models):
-            (directory / f"skill{k}.txt").write_text(m.model_to_string())
-        inputs = {"inputs": PRECONDITION_INPUTS, "features": self.models[0].num_feature()}
-        (directory / "inputs.json").write_text(json.dumps(inputs))
-
-    @classmethod
-    def load(cls, directory: Path, n_skills: int) -> Preconditions:
-        meta = directory / "inputs.json"
-        inputs = json.loads(meta.read_text()).get("inputs") if meta.exists() else "observation"
-        if inputs != PRECONDITION_INPUTS:
-            raise ValueError(
-                f"{directory}: PP preconditions fitted on the {inputs}, not the"
-                f" {PRECONDITION_INPUTS} (runs from before the privileged state fitted them on the"
-                " policy's observation); train the run again"
-            )
-        models = []
-        for k in range(n_skills):
-            f = directory / f"skill{k}.txt"
-            if not f.exists():
-                raise FileNotFoundError(f"{f}: PP precondition model missing")
-            models.append(lgb.Booster(model_str=f.read_text()))
-        return cls(models)
-
-
 __all__ = [
     "OptionClassifiers",
     "OptionStats",
-    "Preconditions",
     "choose_threshold",
     "lower_bound",
     "precision_recall",

@@ -25,13 +25,12 @@ from pathlib import Path
 from typing import Any
 
 from rc_bullet.config import TaskConfig
+from rc_bullet.episodes import eval_rng, simulate
 from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, sha256_file
-from rc_bullet.rollout import outcome_label
 from rc_bullet.schema import ConfigError, from_dict, to_dict
-from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
 from rc_bullet.software import versions
-from rc_bullet.tasks import TASK_CLASSES, Task, make_task
+from rc_bullet.tasks import TASK_CLASSES, make_task
 
 PREFIX_FORMAT = 1
 
@@ -84,20 +83,6 @@ def prefix_dir_name(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -
     digest = json_digest(key, 10)
     version = key["task_version"]
     return f"{task_name}-v{version}-seed{seed}-n{episodes}-{digest}"
-
-
-def simulate_prefixes(
-    task: Task, episodes: int, rng_of: Callable[[int], Any]
-) -> Iterator[tuple[int, str, int | None]]:
-    """Run the nominal plan of each episode; yield ``(index, outcome, noise_seed)`` with the
-    task left at the episode's end (at the live failure when it failed). The noise seed is
-    drawn from the episode's generator after the plan, as every evaluation does."""
-    for i in range(episodes):
-        rng = rng_of(i)
-        task.reset(rng)
-        result = run_plan(task)
-        noise_seed = int(rng.integers(2**63)) if result.failure is not None else None
-        yield i, outcome_label(result), noise_seed
 
 
 def _differences(have: Any, want: Any, where: str = "", limit: int = 5) -> list[str]:
@@ -181,18 +166,17 @@ def nominal_prefixes(
     cfg: TaskConfig,
     seed: int,
     episodes: int,
-    rng_of: Callable[[int], Any],
     progress: Callable[[int, int], None] | None = None,
 ) -> NominalPrefixes:
-    """The cache at ``path``, simulated first if it does not exist yet (the nominal plans of
-    ``episodes`` episodes, episode ``i`` drawn from ``rng_of(i)``)."""
+    """The cache at ``path``, simulated first if it does not exist yet: the nominal plans of
+    evaluation episodes ``0..episodes-1`` of ``seed`` (:func:`rc_bullet.episodes.eval_rng`)."""
     path = Path(path)
     if not (path / "manifest.json").exists():
         task = make_task(task_name, cfg)
         try:
             with assembled_dir(path) as tmp:
                 rows = []
-                for i, outcome, noise_seed in simulate_prefixes(task, episodes, rng_of):
+                for i, outcome, noise_seed in simulate(task, episodes, lambda k: eval_rng(seed, k)):
                     row: dict[str, Any] = {"outcome": outcome}
                     if noise_seed is not None:
                         rel = f"failures/{i:04d}"
@@ -226,5 +210,4 @@ __all__ = [
     "nominal_prefixes",
     "prefix_dir_name",
     "prefix_key",
-    "simulate_prefixes",
 ]

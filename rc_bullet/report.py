@@ -29,12 +29,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import yaml
 
+from rc_bullet import rundir
 from rc_bullet.curves import BOOTSTRAP_DRAWS, curve_grid, lazy_savings
 from rc_bullet.files import atomic_write, json_digest
 from rc_bullet.registration import task_names
 from rc_bullet.software import differences
 from rc_bullet.stats import mean_ci, wilson
-from rc_bullet.sweep import wall_times
 from rc_bullet.vocab import METHODS
 
 LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
@@ -59,7 +59,7 @@ def collect(*roots: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
                 r for root in map(Path, roots) for r in sorted((root / task / method).glob("seed*"))
             ]
             for run in sorted(runs, key=lambda r: _seed_order(r.name)):
-                result = _read_json(run / "result.json")
+                result = _read_json(run / rundir.RESULT)
                 if not result or not result.get("complete"):
                     continue
                 if (task, method, run.name) in seen:
@@ -68,17 +68,13 @@ def collect(*roots: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
                         f"({seen[task, method, run.name]} and {run}): report one of them"
                     )
                 seen[task, method, run.name] = run
-                progress = []
-                if (run / "progress.jsonl").exists():
-                    progress = [
-                        json.loads(x) for x in (run / "progress.jsonl").read_text().split("\n") if x
-                    ]
+                progress = rundir.read_progress(run)
                 found.setdefault(task, {}).setdefault(method, []).append(
                     {
                         "dir": run,
                         "result": result,
-                        "eval": _read_json(run / "eval.json"),
-                        "curve": _read_json(run / "curve.json") or [],
+                        "eval": rundir.read_eval(run),
+                        "curve": _read_json(run / rundir.CURVE) or [],
                         "progress": progress,
                     }
                 )
@@ -241,6 +237,32 @@ def _markdown(rows: list[dict[str, Any]], found: dict[str, Any]) -> str:
     return out.getvalue()
 
 
+def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per task and method of the runs :func:`collect` found: the mean wall
+    seconds of training, learning-curve scoring and evaluation (None where no run recorded
+    one: only a sweep times its evaluation), and their sum over the runs, from the split
+    :func:`rc_bullet.rundir.record_evaluation_wall` completes in each ``result.json`` (it
+    adds up the processes of a resumed run; runs without a split are left out)."""
+    rows = []
+    for task, methods in found.items():
+        for method in METHODS:
+            walls = [r["result"].get("wall") for r in methods.get(method, [])]
+            walls = [w for w in walls if w and "training_s" in w]
+            if not walls:
+                continue
+            parts = {
+                "training_s": [w["training_s"] for w in walls],
+                "curve_s": [w.get("curve_s", 0.0) for w in walls],
+                "evaluation_s": [e for e in map(rundir.evaluation_s, walls) if e is not None],
+            }
+            total = float(sum(map(sum, parts.values())))
+            rows.append(
+                {"task": task, "method": method, "runs": len(walls), "total_s": total}
+                | {k: sum(v) / len(v) if v else None for k, v in parts.items()}
+            )
+    return rows
+
+
 def _time_note(found: dict[str, Any]) -> str:
     rows = wall_times(found)
     if not rows:
@@ -356,7 +378,7 @@ def _dataset_note(found: dict[str, Any]) -> str:
 def _manifest(run: Path, task: str) -> tuple[Path, dict[str, Any]] | None:
     """A run's failure dataset manifest and its path (the sweep's layout
     RUNS_DIR/failures/<task>/, or the path its config names); None when neither is readable."""
-    cfg = _read_yaml(run / "config.yaml") or {}
+    cfg = _read_yaml(run / rundir.CONFIG) or {}
     for ds in (run.parents[2] / "failures" / task, Path(str(cfg.get("failures", "")))):
         manifest = _read_json(ds / "manifest.json")
         if manifest and manifest.get("skill_names"):
@@ -497,19 +519,6 @@ def write_report(root: str | Path | list[str | Path], out: str | Path) -> list[P
     return files
 
 
-# What a report reads of a run (plus RUNS_DIR/failures/<task>/manifest.json for option names);
-# the models are left out unless asked for, being what makes a sweep large.
-RESULT_FILES = (
-    "config.yaml",
-    "task.json",
-    "task_config.json",
-    "result.json",
-    "curve.json",
-    "progress.jsonl",
-)
-MODEL_FILES = ("model.zip", "vecnormalize.pkl")
-
-
 def _refuse_other_datasets(found: dict[str, Any], dest: Path) -> None:
     """An archive keeps one failure manifest per task: refuse to replace it with another
     dataset's while ``dest`` holds runs of that task that this archive does not replace."""
@@ -556,10 +565,12 @@ def archive(root: str | Path, dest: str | Path, models: bool = False) -> list[Pa
         for runs in methods.values():
             for r in runs:
                 run: Path = r["dir"]
-                names = list(RESULT_FILES) + (list(MODEL_FILES) if models else [])
+                # what a report reads (and failures/<task>/manifest.json for option names);
+                # the models, what makes a sweep large, only when asked for
+                names = list(rundir.RESULT_FILES) + (list(rundir.MODEL_FILES) if models else [])
                 files = [run / n for n in names] + sorted(run.glob("eval*.json"))
                 if models:
-                    files += sorted((run / "preconditions").glob("*"))
+                    files += sorted((run / rundir.PRECONDITIONS).glob("*"))
                 copies.update({dest / f.relative_to(root): f for f in files if f.is_file()})
                 manifest = _manifest(run, task)
                 if manifest:
@@ -574,5 +585,6 @@ __all__ = [
     "collect",
     "recovery_by_type",
     "table",
+    "wall_times",
     "write_report",
 ]

@@ -174,14 +174,12 @@ class World:
             mu = self.cfg.table_friction if static else self.cfg.object_friction
             c.changeDynamics(bid, -1, lateralFriction=mu)
             if not static:
-                spin = self.cfg.object_spinning_friction  # set only when used (0: Bullet's default)
                 c.changeDynamics(
                     bid,
                     -1,
                     activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING,
                     linearDamping=0.0,
                     angularDamping=0.0,
-                    **({"spinningFriction": spin} if spin else {}),
                 )
 
     def _load(self, path: Path, what: str, fixed: bool) -> int:

@@ -6,7 +6,7 @@ Layout of a sweep directory (``rc-bullet report`` reads it)::
     RUNS_DIR/failures/<task>/             the failure dataset of each task (discovered once)
     RUNS_DIR/nominal/<key>/               the nominal prefixes of each task's evaluation
                                           episodes (simulated once; rc_bullet.prefixes)
-    RUNS_DIR/<task>/<method>/seed<S>/     one run (see rc_bullet.train), with eval.json
+    RUNS_DIR/<task>/<method>/seed<S>/     one run (rc_bullet.rundir), with eval.json
 
 Every run is resumable and skipped once complete (trained, and evaluated with the same
 episodes and seed), so a sweep can be stopped and started again. Runs execute in local worker
@@ -27,10 +27,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from rc_bullet import rundir
 from rc_bullet.config import TaskConfig, TrainConfig
 from rc_bullet.progress import Progress
 from rc_bullet.schema import to_dict
-from rc_bullet.vocab import METHODS, Method
+from rc_bullet.vocab import Method
 
 
 @dataclass(frozen=True)
@@ -44,51 +45,20 @@ class Job:
     prefixes: str | None = None  # the nominal-prefix cache of the evaluation episodes
 
 
-def run_dir(root: str | Path, task: str, method: str, seed: int) -> Path:
-    return Path(root) / task / method / f"seed{seed}"
-
-
-def failures_dir(root: str | Path, task: str) -> Path:
-    return Path(root) / "failures" / task
-
-
-def _evaluated(run: Path, episodes: int, seed: int) -> dict[str, Any] | None:
-    try:
-        ev = json.loads((run / "eval.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return ev if ev.get("episodes") == episodes and ev.get("seed") == seed else None
-
-
 def run_job(job: Job) -> dict[str, Any]:
     """Train (resuming a partial run) and evaluate one run; skip what is already done."""
     from rc_bullet.evaluate import evaluate
-    from rc_bullet.train import is_complete, train
+    from rc_bullet.train import train
 
     run = Path(job.run)
-    done = _evaluated(run, job.episodes, job.eval_seed)
-    if done is not None and is_complete(run):
+    done = rundir.read_eval(run, job.episodes, job.eval_seed)
+    if done is not None and rundir.is_complete(run):
         return {**done, "skipped": True}
-    result = train(job.cfg, run, resume=(run / "config.yaml").exists(), progress=False)
+    result = train(job.cfg, run, resume=rundir.has_config(run), progress=False)
     ev = evaluate(job.cfg.task, [run], job.episodes, job.eval_seed, prefixes=job.prefixes)
     entry = ev["runs"][0]
-    result = record_wall_time(run, entry["wall_s"])
+    result = rundir.record_evaluation_wall(run, entry["wall_s"])
     return {**entry, "task": job.cfg.task, "train": result, "skipped": False}
-
-
-def record_wall_time(run: Path, evaluation: dict[str, Any]) -> dict[str, Any]:
-    """Add the evaluation's wall time to ``RUN/result.json``'s split; returns the result."""
-    from rc_bullet.files import write_json
-    from rc_bullet.train import RESULT
-
-    result = json.loads((run / RESULT).read_text())
-    wall = dict(result.get("wall", {}))
-    wall["evaluation_nominal_s"] = evaluation["nominal"]
-    wall["evaluation_recovery_s"] = evaluation["recovery"]
-    wall["evaluation_prefix_cache"] = evaluation["prefix_cache"]
-    result["wall"] = wall
-    write_json(run / RESULT, result)
-    return result
 
 
 def prefix_job(task: str, episodes: int, eval_seed: int, root: str) -> dict[str, Any]:
@@ -96,13 +66,12 @@ def prefix_job(task: str, episodes: int, eval_seed: int, root: str) -> dict[str,
     is keyed by the task config of the task's failure dataset (the config every run of the
     sweep trains and is evaluated under); returns its ``path`` for the runs."""
     from rc_bullet.discovery import FailureDataset
-    from rc_bullet.evaluate import eval_rng
     from rc_bullet.prefixes import nominal_prefixes, prefix_dir_name
 
-    cfg = FailureDataset(failures_dir(root, task)).task_config
+    cfg = FailureDataset(rundir.failures_dir(root, task)).task_config
     path = Path(root) / "nominal" / prefix_dir_name(task, cfg, eval_seed, episodes)
     cached = (path / "manifest.json").exists()
-    cache = nominal_prefixes(path, task, cfg, eval_seed, episodes, lambda i: eval_rng(eval_seed, i))
+    cache = nominal_prefixes(path, task, cfg, eval_seed, episodes)
     failed = sum(p.failed for p in cache)
     return {"task": task, "path": str(path), "failures": failed, "skipped": cached}
 
@@ -123,16 +92,17 @@ def check_datasets(root: str | Path, tasks: Sequence[str], cfg: TaskConfig | Non
     task config than ``cfg`` (default: ``TaskConfig()``): its runs would train and be
     evaluated under that other config, so the matrix would silently mix two settings."""
     from rc_bullet.discovery import DatasetError, FailureDataset
+    from rc_bullet.schema import ConfigError
     from rc_bullet.tasks import make_task
 
     for task in tasks:
         want = to_dict(make_task(task, cfg).cfg)  # as the task resolves it (and checks params)
-        path = failures_dir(root, task)
+        path = rundir.failures_dir(root, task)
         if not (path / "manifest.json").exists():
             continue
-        try:
-            have = to_dict(FailureDataset(path).task_config)
-        except DatasetError as e:
+        try:  # resolved as the task resolves it: 0.1.0's datasets list params it now builds in
+            have = to_dict(make_task(task, FailureDataset(path).task_config).cfg)
+        except (DatasetError, ConfigError) as e:
             raise SweepError(f"{path}: {e}") from None
         if have != want:
             diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
@@ -165,9 +135,11 @@ def plan_jobs(
                     method=method,
                     seed=seed,
                     timesteps=timesteps,
-                    failures=str(failures_dir(root, task)),
+                    failures=str(rundir.failures_dir(root, task)),
                 )
-                jobs.append(Job(cfg, str(run_dir(root, task, method, seed)), episodes, eval_seed))
+                jobs.append(
+                    Job(cfg, str(rundir.run_dir(root, task, method, seed)), episodes, eval_seed)
+                )
     return jobs
 
 
@@ -207,7 +179,9 @@ def sweep(
     root.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
     check_datasets(root, tasks, task_config)
-    disc = [(t, failures, discovery_seed, str(failures_dir(root, t)), task_config) for t in tasks]
+    disc = [
+        (t, failures, discovery_seed, str(rundir.failures_dir(root, t)), task_config) for t in tasks
+    ]
     jobs = plan_jobs(root, tasks, methods, seeds, timesteps, episodes, eval_seed, base)
     with open(root / "sweeps.jsonl", "a") as fh:  # one line per invocation: the matrix asked
         fh.write(
@@ -298,52 +272,9 @@ class _Tally:
 
 def _steps_done(run: Path, timesteps: int) -> int:
     """Control steps a run has simulated so far (its last progress row; all when complete)."""
-    from rc_bullet.train import is_complete
-
-    if is_complete(run):
+    if rundir.is_complete(run):
         return timesteps
-    try:
-        with open(run / "progress.jsonl", "rb") as fh:
-            fh.seek(0, os.SEEK_END)
-            fh.seek(max(fh.tell() - 4096, 0))
-            last = fh.read().decode(errors="replace").strip().splitlines()[-1]
-        return min(int(json.loads(last)["sim_steps"]), timesteps)
-    except (OSError, IndexError, ValueError, KeyError):
-        return 0
-
-
-def _evaluation_s(wall: dict[str, Any]) -> float | None:
-    """The evaluation's wall seconds in a run's split; None where it was not timed (only a
-    sweep's evaluation is, :func:`record_wall_time`)."""
-    if "evaluation_recovery_s" not in wall:
-        return None
-    return float(wall.get("evaluation_nominal_s", 0.0) + wall["evaluation_recovery_s"])
-
-
-def wall_times(found: dict[str, Any]) -> list[dict[str, Any]]:
-    """Per task and method of the runs :func:`rc_bullet.report.collect` found: the mean wall
-    seconds of training, learning-curve scoring and evaluation (None where no run recorded
-    one: only a sweep times its evaluation), and their sum over the runs, from the split
-    :func:`record_wall_time` completes in each ``result.json`` (it adds up the processes of
-    a resumed run; runs without a split are left out)."""
-    rows = []
-    for task, methods in found.items():
-        for method in METHODS:
-            walls = [r["result"].get("wall") for r in methods.get(method, [])]
-            walls = [w for w in walls if w and "training_s" in w]
-            if not walls:
-                continue
-            parts = {
-                "training_s": [w["training_s"] for w in walls],
-                "curve_s": [w.get("curve_s", 0.0) for w in walls],
-                "evaluation_s": [e for e in map(_evaluation_s, walls) if e is not None],
-            }
-            total = float(sum(map(sum, parts.values())))
-            rows.append(
-                {"task": task, "method": method, "runs": len(walls), "total_s": total}
-                | {k: sum(v) / len(v) if v else None for k, v in parts.items()}
-            )
-    return rows
+    return min(rundir.last_sim_steps(run), timesteps)
 
 
 def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
@@ -354,7 +285,7 @@ def _line(k: int, n: int, job: Job, r: dict[str, Any]) -> str:
         w = r["train"].get("wall", {})
         state = (
             f"training {w.get('training_s', 0):.0f} s, curve {w.get('curve_s', 0):.0f} s, "
-            f"evaluation {_evaluation_s(w) or 0:.0f} s"
+            f"evaluation {rundir.evaluation_s(w) or 0:.0f} s"
         )
     return (
         f"[{k}/{n}] {c.task} {c.method} seed {c.seed}: overall {r['overall_success']:.3f}, "
@@ -399,12 +330,8 @@ def _sweep_ray(
 __all__ = [
     "Job",
     "SweepError",
-    "failures_dir",
     "plan_jobs",
     "prefix_job",
-    "record_wall_time",
-    "run_dir",
     "run_job",
     "sweep",
-    "wall_times",
 ]

@@ -1,17 +1,8 @@
 """Training a recovery policy with Stable-Baselines3 PPO: RC, Lazy RC, PP and RLR.
 
-A run directory holds::
-
-    config.yaml          the resolved TrainConfig (``--resume`` reads it back)
-    progress.jsonl       one line per PPO rollout: control steps, option counts, lazy stats
-    curve.json           the learning curve: test-split recovery success vs control steps
-    checkpoint/          the latest checkpoint (model, VecNormalize, counters, lazy data)
-    tb/                  TensorBoard logs
-    preconditions/       PP only: the frozen LightGBM precondition models (text)
-    model.zip, vecnormalize.pkl, result.json    written when the run is complete
-
-The budget ``timesteps`` counts simulated control steps (nominal options included, lazy
-rewards free), so PPO is stopped by a callback, not by its own action count.
+Training writes a run directory (:mod:`rc_bullet.rundir` has its format). The budget
+``timesteps`` counts simulated control steps (nominal options included, lazy rewards free),
+so PPO is stopped by a callback, not by its own action count.
 """
 
 from __future__ import annotations
@@ -24,52 +15,27 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
-import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
+from rc_bullet import rundir
 from rc_bullet.config import TrainConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
-from rc_bullet.evaluate import TASK_FILE, Policy, check_run_version, score_records
-from rc_bullet.files import assembled_dir, atomic_write, write_json
-from rc_bullet.lazy import OptionClassifiers, Preconditions
+from rc_bullet.episodes import LAZY, stream_rng
+from rc_bullet.evaluate import Policy, score_records
+from rc_bullet.files import assembled_dir, write_json
+from rc_bullet.lazy import OptionClassifiers
+from rc_bullet.preconditions import Preconditions
 from rc_bullet.progress import Progress
-from rc_bullet.schema import load_yaml, to_dict
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES
 from rc_bullet.vocab import METHOD_MODES
 
-RESULT = "result.json"
 # TrainConfig fields a resume may change: the budget, and what affects speed only
 RESUMABLE_CHANGES = ("timesteps", "max_worlds")
-
-
-def is_complete(run: str | Path) -> bool:
-    """True when ``run`` holds a finished training run."""
-    path = Path(run) / RESULT
-    try:
-        return bool(json.loads(path.read_text()).get("complete"))
-    except (OSError, ValueError):
-        return False
-
-
-def _save_config(cfg: TrainConfig, out: Path) -> None:
-    atomic_write(out / "config.yaml", yaml.safe_dump(to_dict(cfg), sort_keys=False).encode())
-
-
-def _drop_rows_after(path: Path, sim_steps: int) -> None:
-    """Keep the progress rows up to the checkpoint a run resumes from: the rollouts logged
-    after it are trained again, and would otherwise appear twice."""
-    if not path.exists():
-        return
-    lines = path.read_text().splitlines(keepends=True)
-    kept = [ln for ln in lines if json.loads(ln)["sim_steps"] <= sim_steps]
-    if len(kept) < len(lines):
-        atomic_write(path, "".join(kept).encode())
 
 
 class _Count(BaseCallback):
@@ -129,8 +95,7 @@ class _Count(BaseCallback):
             self.logger.record("rc/train_success", row["real_success_rate"])
         for k, n in enumerate(row["options"]):
             self.logger.record(f"rc/option{k}_count", n)
-        with open(t.out / "progress.jsonl", "a") as fh:
-            fh.write(json.dumps(row) + "\n")
+        rundir.append_progress(t.out, row)
         self._reset_rollout()
 
 
@@ -181,15 +146,15 @@ class Trainer:
         torch.set_num_threads(cfg.torch_threads)
         n_skills = len(TASK_CLASSES[cfg.task].skill_names)
         if cfg.method == "lazy-rc":
-            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(1,)))
+            rng = stream_rng(cfg.seed, LAZY)
             self.oracle = OptionClassifiers(n_skills, cfg.lazy, rng, seed=cfg.seed)
         if cfg.method == "pp":
-            pre_dir = self.out / "preconditions"
+            pre_dir = self.out / rundir.PRECONDITIONS
             if pre_dir.exists():
                 self.preconditions = Preconditions.load(pre_dir, n_skills)
             else:
                 self.preconditions, report = Preconditions.fit(
-                    self.dataset.trajectories(), n_skills, cfg.lazy, cfg.seed
+                    self.dataset.trajectories(), n_skills, cfg.pp, cfg.seed
                 )
                 with assembled_dir(pre_dir) as tmp:
                     self.preconditions.save(tmp)
@@ -239,7 +204,7 @@ class Trainer:
                 "net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
                 "activation_fn": act,
             },
-            tensorboard_log=str(self.out / "tb"),
+            tensorboard_log=str(self.out / rundir.TENSORBOARD),
             seed=cfg.seed,
             device="cpu",
             verbose=0,
@@ -255,16 +220,16 @@ class Trainer:
         rate, steps = score_records(self.eval_env, policy.act, policy.finisher())
         self.curve_s += time.perf_counter() - t
         self.curve.append({"sim_steps": self.sim_steps, "test_success": rate, "eval_steps": steps})
-        write_json(self.out / "curve.json", self.curve)
+        rundir.write_curve(self.out, self.curve)
         self.next_eval = (self.sim_steps // self.cfg.eval_every + 1) * self.cfg.eval_every
 
     def checkpoint(self) -> None:
         """Write the latest checkpoint atomically (a directory swapped for the old one)."""
-        with assembled_dir(self.out / "checkpoint", replace=True) as tmp:
-            self.model.save(tmp / "model.zip")
-            self.vn.save(str(tmp / "vecnormalize.pkl"))
+        with assembled_dir(self.out / rundir.CHECKPOINT, replace=True) as tmp:
+            self.model.save(tmp / rundir.MODEL)
+            self.vn.save(str(tmp / rundir.NORMALIZER))
             write_json(
-                tmp / "state.json",
+                tmp / rundir.CHECKPOINT_STATE,
                 {
                     "sim_steps": self.sim_steps,
                     "num_timesteps": int(self.model.num_timesteps),
@@ -275,7 +240,7 @@ class Trainer:
                 },
             )
             if self.oracle is not None:
-                self.oracle.save(tmp / "lazy")
+                self.oracle.save(tmp / rundir.LAZY)
         every = self.cfg.checkpoint_every
         self.next_checkpoint = (self.sim_steps // every + 1) * every
 
@@ -294,17 +259,17 @@ class Trainer:
         cfg, out = self.cfg, self.out
         out.mkdir(parents=True, exist_ok=True)
         self._setup()
-        ckpt = out / "checkpoint"
+        ckpt = out / rundir.CHECKPOINT
         if resume and ckpt.exists():
-            check_run_version(out, cfg.task)
-            state = json.loads((ckpt / "state.json").read_text())
+            rundir.check_version(out, cfg.task)
+            state = json.loads((ckpt / rundir.CHECKPOINT_STATE).read_text())
             self.resumes = int(state["resumes"]) + 1
             self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
-            vn = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), VecMonitor(self.venv))
-            model = PPO.load(ckpt / "model.zip", env=vn, device="cpu")
-            model.tensorboard_log = str(out / "tb")
+            vn = VecNormalize.load(str(ckpt / rundir.NORMALIZER), VecMonitor(self.venv))
+            model = PPO.load(ckpt / rundir.MODEL, env=vn, device="cpu")
+            model.tensorboard_log = str(out / rundir.TENSORBOARD)
             self.sim_steps = int(state["sim_steps"])
-            _drop_rows_after(out / "progress.jsonl", self.sim_steps)
+            rundir.drop_progress_after(out, self.sim_steps)
             self.curve = state["curve"]
             self.next_eval = int(state["next_eval"])
             self.prior_wall = {k: float(v) for k, v in state.get("wall", self.prior_wall).items()}
@@ -312,13 +277,12 @@ class Trainer:
                 cfg.checkpoint_every
             )
             if self.oracle is not None:
-                self.oracle.load(ckpt / "lazy")
+                self.oracle.load(ckpt / rundir.LAZY)
         else:
             model, vn = self._new_model()
         self.model, self.vn = model, vn
-        _save_config(cfg, out)
-        write_json(out / "task_config.json", to_dict(self.dataset.task_config))
-        write_json(out / TASK_FILE, {"task": cfg.task, "version": TASK_CLASSES[cfg.task].version})
+        rundir.write_config(out, cfg)
+        rundir.write_task(out, cfg.task, TASK_CLASSES[cfg.task].version, self.dataset.task_config)
         if self.progress:
             self.pbar = Progress(
                 f"train {cfg.task} {cfg.method} seed {cfg.seed}",
@@ -347,8 +311,8 @@ class Trainer:
         if not self.curve or self.curve[-1]["sim_steps"] < self.sim_steps:
             self.score()
         self.checkpoint()
-        model.save(out / "model.zip")
-        vn.save(str(out / "vecnormalize.pkl"))
+        model.save(out / rundir.MODEL)
+        vn.save(str(out / rundir.NORMALIZER))
         result = {
             "complete": True,
             "task": cfg.task,
@@ -366,7 +330,7 @@ class Trainer:
         }
         if self.oracle is not None:
             result["lazy"] = self.oracle.log()
-        write_json(out / RESULT, result)
+        rundir.write_result(out, result)
         self.close()
         return result
 
@@ -385,8 +349,8 @@ def train(
     as it is.
     """
     out = Path(out)
-    if (out / "config.yaml").exists():
-        saved = load_yaml(TrainConfig, out / "config.yaml")
+    if rundir.has_config(out):
+        saved = rundir.read_config(out)
         if not resume:
             raise FileExistsError(f"{out} already holds a run; pass --resume to continue it")
         if saved != cfg:
@@ -403,15 +367,15 @@ def train(
             ]
             if changed:
                 raise ValueError(f"{out}: resume with a different config ({changed})")
-        if is_complete(out) and saved.timesteps >= cfg.timesteps:
-            return json.loads((out / RESULT).read_text())
+        if rundir.is_complete(out) and saved.timesteps >= cfg.timesteps:
+            return rundir.read_result(out)
     return Trainer(cfg, out, progress).run(resume=resume)
 
 
 def resume_config(run: str | Path, timesteps: int | None = None) -> TrainConfig:
     """The saved config of ``run`` (with a new budget, to train longer)."""
-    cfg = load_yaml(TrainConfig, Path(run) / "config.yaml")
+    cfg = rundir.read_config(run)
     return dataclasses.replace(cfg, timesteps=timesteps) if timesteps else cfg
 
 
-__all__ = ["Trainer", "is_complete", "resume_config", "train"]
+__all__ = ["Trainer", "resume_config", "train"]

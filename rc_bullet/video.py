@@ -17,8 +17,8 @@ from PIL import Image, ImageDraw, ImageFont
 
 from rc_bullet.config import EnvConfig
 from rc_bullet.envs import RecoveryMDP, run_recovery
+from rc_bullet.episodes import begin_recovery, episode_rng, noise_seed_after, outcome_label
 from rc_bullet.files import atomic_path, atomic_write
-from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.skills import run_plan
 from rc_bullet.tasks import Task
 from rc_bullet.types import Camera
@@ -114,7 +114,9 @@ def record_recovery(
             f = result.failure
             label.update(text=f"FAILURE detected: {f.type} during {f.skill}", kind="failure")
             shot(8)
-            task.begin_recovery(np.random.default_rng(int(rng.integers(2**63))))
+            noise_seed = noise_seed_after(result, rng)
+            assert noise_seed is not None
+            begin_recovery(task, noise_seed)
             mdp = RecoveryMDP(task, env, mode)  # type: ignore[arg-type]
 
             def labelled(obs: np.ndarray) -> int:  # the policy, each action put on the frames

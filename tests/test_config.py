@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from rc_bullet.config import ImpedanceConfig, SceneConfig, SimConfig, TaskConfig
+from rc_bullet.config import ImpedanceConfig, LazyConfig, SceneConfig, SimConfig, TaskConfig
 from rc_bullet.schema import ConfigError, from_dict, load_yaml, to_dict, with_overrides
 
 
@@ -17,9 +17,7 @@ def test_unknown_key_is_an_error_naming_it():
         ({"stiffness_position": "high"}, "expected a number"),
         ({"stiffness_position": math.nan}, "finite"),
         ({"stiffness_position": -1.0}, "positive"),
-        ({"torque_every": 1.5}, "integer"),
-        ({"model_every": 0}, "positive"),
-        ({"model_every": 2.5}, "integer"),
+        ({"max_torque": 0.0}, "positive"),
     ],
 )
 def test_bad_values_are_errors(data, match):
@@ -57,21 +55,36 @@ def test_yaml_errors_name_the_file(tmp_path):
 
 def test_overrides_lay_nested_keys_over_a_config():
     base = TaskConfig(obs_noise_std=(0.01, 0.0, 0.02))
-    cfg = with_overrides(base, {"sim": {"object_spinning_friction": 0.03}})
-    assert cfg.sim.object_spinning_friction == 0.03
+    cfg = with_overrides(base, {"sim": {"object_friction": 0.5}})
+    assert cfg.sim.object_friction == 0.5
     assert cfg.obs_noise_std == (0.01, 0.0, 0.02)  # the rest is the base's
     assert cfg.sim.finger_friction == base.sim.finger_friction
     assert with_overrides(base, {}) == base
     # a key added later is left out of the plain form at its default: digests of the data
     # written before it existed do not change
-    assert "object_spinning_friction" not in to_dict(base)["sim"]
-    assert "model_every" not in to_dict(base)["impedance"]
-    held = with_overrides(base, {"impedance": {"model_every": 12}})
-    assert to_dict(held)["impedance"]["model_every"] == 12
-    assert to_dict(cfg)["sim"]["object_spinning_friction"] == 0.03
+    assert "null_frequency" not in to_dict(base)["impedance"]
+    assert to_dict(cfg)["sim"]["object_friction"] == 0.5
     for c in (base, cfg):
         assert from_dict(TaskConfig, to_dict(c)) == c
-    with pytest.raises(ConfigError, match=r"object_spining_friction"):
-        with_overrides(base, {"sim": {"object_spining_friction": 0.03}}, where="my.yaml")
-    with pytest.raises(ConfigError, match="must be >= 0"):
-        with_overrides(base, {"sim": {"object_spinning_friction": -0.1}})
+    with pytest.raises(ConfigError, match=r"object_frction"):
+        with_overrides(base, {"sim": {"object_frction": 0.5}}, where="my.yaml")
+    with pytest.raises(ConfigError, match=r"finger_spinning_friction must be >= 0"):
+        with_overrides(base, {"sim": {"finger_spinning_friction": -0.1}})
+
+
+@pytest.mark.parametrize(
+    "cls, key, builtin, other",
+    [
+        (SimConfig, "object_spinning_friction", 0.0, 0.03),
+        (ImpedanceConfig, "model_every", 1, 12),
+        (ImpedanceConfig, "torque_every", 1, 2),
+        (LazyConfig, "threshold_z", 1.0, 0.0),
+    ],
+)
+def test_a_removed_key_loads_at_its_built_in_value_and_is_refused_otherwise(
+    cls, key, builtin, other
+):
+    # old run directories and datasets wrote these keys at the value now built in
+    assert from_dict(cls, {key: builtin}) == cls()
+    with pytest.raises(ConfigError, match=rf"{key} was removed in rc_bullet 0\.2\.0"):
+        from_dict(cls, {key: other})

@@ -3,21 +3,16 @@
 import numpy as np
 import pytest
 
-from rc_bullet.config import ImpedanceConfig, SimConfig
 from rc_bullet.control import ArmController
 from rc_bullet.scene import BoxObject, SceneSpec, Table
 from rc_bullet.sim import SimError, World
 from rc_bullet.types import Pose, rotation_angle
 
-# the model evaluated at every physics step (the default) and once per control step
-MODEL_EVERY = pytest.mark.parametrize("model_every", [1, SimConfig().substeps])
 
-
-@MODEL_EVERY
-def test_impedance_reaches_50_random_goals(shelf_scene, model_every):
+def test_impedance_reaches_50_random_goals(shelf_scene):
     rng = np.random.default_rng(4)
     with World(shelf_scene) as world:
-        ctl = ArmController(world, gains=ImpedanceConfig(model_every=model_every))
+        ctl = ArmController(world)
         home = world.save()
         lo, hi = ctl.model.lower + 0.15, ctl.model.upper - 0.15
         for _ in range(50):
@@ -33,13 +28,12 @@ def test_impedance_reaches_50_random_goals(shelf_scene, model_every):
             assert rotation_angle(tcp.rotation, goal.rotation) < np.radians(3.0)
 
 
-@MODEL_EVERY
-def test_grasped_box_slips_less_than_5mm_over_30cm(model_every):
+def test_grasped_box_slips_less_than_5mm_over_30cm():
     size, mass = (0.04, 0.05, 0.12), 0.25
     box = BoxObject("box", size, (0.5, 0.0, size[2] / 2), 0.0, mass / np.prod(size))
     spec = SceneSpec("grasp", "shelf", Table(), (), (box,))
     with World(spec) as world:
-        ctl = ArmController(world, gains=ImpedanceConfig(model_every=model_every))
+        ctl = ArmController(world)
         down = ctl.goal.rotation
 
         def go(xyz, steps):
@@ -91,30 +85,3 @@ def test_position_stiffness_is_validated_and_restored_exactly():
         after = (ctl._k, ctl._sqrt_k, ctl._max_position_error)
         assert after[0].tolist() == before[0].tolist() and after[1].tolist() == before[1].tolist()
         assert after[2] == before[2]
-
-
-@pytest.mark.parametrize(
-    "offset", [(0.02, -0.03, 0.01), (0.12, -0.15, 0.05)], ids=["near", "clipped"]
-)
-def test_held_model_law_matches_the_full_law_where_the_model_was_evaluated(shelf_scene, offset):
-    """Between evaluations of the model the law moves the error with the held Jacobian: at the
-    state the model was evaluated at it is the full law, a step away it is close, not equal;
-    with a far goal both clip the error to the same bound."""
-    with World(shelf_scene) as world:
-        ctl = ArmController(world)
-        ctl.set_goal(Pose(ctl.goal.position + np.array(offset), ctl.goal.quat))
-        ctl.step(3)  # moving, so dq matters
-        js = world.joint_state(world.robot, ctl._arm)
-        q, dq, nudged = js.position, js.velocity, js.position + 0.002
-        far = np.linalg.norm(ctl.goal.position - ctl.tcp_pose().position)
-        assert (far > ctl.gains.max_position_error) == (offset[0] > 0.1)  # the clip's branch
-        exact_here = ctl.torque()
-        ctl._physics_step = 0
-        exact_nudged = ctl._law(nudged, dq)
-        ctl.gains = ImpedanceConfig(model_every=world.cfg.substeps)
-        ctl._physics_step = 0
-        ctl._law(q, dq)  # evaluates and holds the model
-        np.testing.assert_allclose(ctl._law(q, dq), exact_here, rtol=0, atol=1e-9)
-        near = ctl._law(nudged, dq)
-        assert np.abs(near - exact_nudged).max() > 1e-6  # the held model, not a fresh one
-        assert np.abs(near - exact_nudged).max() < 0.05 * np.abs(exact_nudged).max()

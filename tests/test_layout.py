@@ -1,4 +1,5 @@
-"""The code's layout as the README describes it, and the one-module rule for heavy imports."""
+"""The code's layout as docs/architecture.md describes it, and the one-module rule for heavy
+imports."""
 
 import ast
 import re
@@ -16,12 +17,12 @@ def _modules() -> list[Path]:
 
 
 def _module_map() -> str:
-    text = (ROOT / "README.md").read_text()
-    start = text.index("## What is here")
-    return text[start : text.index("\n## ", start + 1)]
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    start = text.index("## Module map")
+    return text[start:]
 
 
-def test_readme_module_map_names_every_module_and_only_existing_ones():
+def test_the_module_map_names_every_module_and_only_existing_ones():
     table = _module_map()
     named = set(re.findall(r"`(rc_bullet/[\w/]+(?:\.py)?/?)`", table))
     missing = [
@@ -30,9 +31,9 @@ def test_readme_module_map_names_every_module_and_only_existing_ones():
         if str(p.relative_to(ROOT)) not in named
         and not any(n.endswith("/") and str(p.relative_to(ROOT)).startswith(n) for n in named)
     ]
-    assert not missing, f"README's module map lacks {missing}"
+    assert not missing, f"the module map lacks {missing}"
     absent = [n for n in named if not (ROOT / n).exists()]
-    assert not absent, f"README's module map names files that do not exist: {absent}"
+    assert not absent, f"the module map names files that do not exist: {absent}"
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
@@ -44,7 +45,7 @@ def test_module_size(path):
 HEAVY = {
     "pybullet": {"sim.py"},
     "pinocchio": {"robot.py"},
-    "lightgbm": {"lazy.py"},
+    "lightgbm": {"gbm.py"},
     "stable_baselines3": {"train.py", "evaluate.py"},
 }
 

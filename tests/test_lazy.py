@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from rc_bullet.config import LazyConfig
-from rc_bullet.lazy import OptionClassifiers, Preconditions, choose_threshold, precision_recall
-from rc_bullet.schema import ConfigError
+from rc_bullet.config import LazyConfig, PPConfig
+from rc_bullet.lazy import OptionClassifiers, choose_threshold, precision_recall
+from rc_bullet.preconditions import Preconditions
 
 
 def test_choose_threshold_lowest_that_reaches_precision():
@@ -123,7 +123,7 @@ def test_preconditions_fit_predict_save_load(tmp_path):
                 skill.append(k)
                 run.append(r)
     traj = _trajectories(obs, skill, run, run_success)
-    pre, report = Preconditions.fit(traj, 3, LazyConfig())
+    pre, report = Preconditions.fit(traj, 3, PPConfig())
     assert all(r["heldout_accuracy"] > 0.9 for r in report)
     good, bad = np.array([1.0, 0, 0, 0, 0]), np.array([-1.0, 0, 0, 0, 0])
     assert pre.predict(good).shape == (3,) and np.all(pre.predict(good) > pre.predict(bad))
@@ -139,7 +139,7 @@ def test_preconditions_fit_predict_save_load(tmp_path):
     # so are trajectories without privileged states
     del traj["state"]
     with pytest.raises(ValueError, match=r"no privileged states.*discover it again"):
-        Preconditions.fit(traj, 3, LazyConfig())
+        Preconditions.fit(traj, 3, PPConfig())
 
 
 def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skills():
@@ -158,7 +158,7 @@ def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skil
                 skill.append(k)
                 run.append(r)
     traj = _trajectories(obs, skill, run, success)
-    pre, report = Preconditions.fit(traj, 2, LazyConfig())
+    pre, report = Preconditions.fit(traj, 2, PPConfig())
     assert [r["earlier_as_failures"] for r in report] == [False, True]
     assert report[1]["heldout_accuracy"] > 0.9
     v_before, v_after = pre.predict(np.array([-1.0, 0, 0])), pre.predict(np.array([1.0, 0, 0]))
@@ -166,36 +166,4 @@ def test_a_skill_that_never_failed_learns_its_precondition_from_the_earlier_skil
     traj["obs_skill"] = np.zeros_like(traj["obs_skill"])
     traj["run_success"] = np.ones(120, bool)  # one outcome everywhere: nothing to learn
     with pytest.raises(ValueError, match="skill 0: the trajectories hold only one outcome"):
-        Preconditions.fit(traj, 2, LazyConfig())
-
-
-def _stats_after(z: float, n: int):
-    """One option's classifier stats after ``n`` learnable outcomes, refit with ``z``."""
-    clf = OptionClassifiers(1, LazyConfig(threshold_z=z), np.random.default_rng(0))
-    _fill(clf, n, np.random.default_rng(1))
-    clf.refit()
-    return clf.stats[0]
-
-
-@pytest.mark.parametrize("n", [80, 120, 160])
-def test_threshold_z_zero_needs_less_evidence_than_the_bound(n):
-    # the same outcomes: the point estimate (z = 0) accepts a threshold no later than the
-    # Wilson bound does, and the confirmation split still gates it
-    active = {}
-    for z in (0.0, 1.0):
-        st = _stats_after(z, n)
-        active[z] = st.active
-        if st.active:
-            assert st.precision >= 0.95 and st.calib_precision >= 0.95
-    assert active[0.0] >= active[1.0]
-
-
-def test_threshold_z_zero_becomes_active_where_the_bound_does_not():
-    runs = {z: _stats_after(z, 120).active for z in (0.0, 1.0)}
-    assert runs == {0.0: True, 1.0: False}
-
-
-def test_threshold_z_must_be_finite_and_not_negative():
-    for bad in (-0.5, float("nan"), float("inf")):
-        with pytest.raises(ConfigError, match="threshold_z"):
-            LazyConfig(threshold_z=bad)
+        Preconditions.fit(traj, 2, PPConfig())

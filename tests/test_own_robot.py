@@ -13,10 +13,10 @@ import pytest
 import yaml
 
 from rc_bullet.assets import RobotDescription, assista
-from rc_bullet.config import ImpedanceConfig, SimConfig, TaskConfig
+from rc_bullet.config import ImpedanceConfig, TaskConfig
 from rc_bullet.control import ArmController
+from rc_bullet.episodes import episode_rng, outcome_label
 from rc_bullet.robot import ArmModel
-from rc_bullet.rollout import episode_rng, outcome_label
 from rc_bullet.schema import ConfigError, from_dict, load_yaml, to_dict
 from rc_bullet.sim import World
 from rc_bullet.skills import run_plan
@@ -120,15 +120,14 @@ def test_a_seven_joint_arm_from_pybullet_data_runs_pick_place(tmp_path, monkeypa
         )
 
 
-@pytest.mark.parametrize("model_every", [1, SimConfig().substeps])
-def test_a_seven_joint_arms_elbow_returns_to_home_and_the_tcp_stays(shelf_scene, model_every):
+def test_a_seven_joint_arms_elbow_returns_to_home_and_the_tcp_stays(shelf_scene):
     desc = _panda_tool().panda()
     home = np.array(desc.home)
 
     def offset_after_2s(null_frequency):
         """Start with the elbow turned 0.3 rad through the null space at home; return how
         far the arm is from home through that direction, and how far the TCP moved, after 2 s."""
-        gains = ImpedanceConfig(model_every=model_every, null_frequency=null_frequency)
+        gains = ImpedanceConfig(null_frequency=null_frequency)
         with World(shelf_scene, robot=desc) as world:
             ctl = ArmController(world, gains=gains)
             jac = ctl.model.jacobian(home)

@@ -62,16 +62,16 @@ def test_a_cache_from_other_settings_or_altered_is_refused(run, tmp_path):
     # explicit default matches, and another value is refused
     path = cache / "manifest.json"
     meta = json.loads(path.read_text())
-    assert "object_spinning_friction" not in meta["task_config"]["sim"]
-    for value, ok in ((0.0, True), (0.03, False)):
-        meta["task_config"]["sim"]["object_spinning_friction"] = value
+    assert "null_frequency" not in meta["task_config"]["impedance"]
+    for value, ok in ((10.0, True), (5.0, False)):
+        meta["task_config"]["impedance"]["null_frequency"] = value
         path.write_text(json.dumps(meta))
         if ok:
             assert len(NominalPrefixes(cache, "shelf", resolved, 3, 4)) == 4
         else:
-            with pytest.raises(PrefixError, match=r"sim\.object_spinning_friction: in the cach"):
+            with pytest.raises(PrefixError, match=r"impedance\.null_frequency: in the cach"):
                 NominalPrefixes(cache, "shelf", resolved, 3, 4)
-    del meta["task_config"]["sim"]["object_spinning_friction"]
+    del meta["task_config"]["impedance"]["null_frequency"]
     path.write_text(json.dumps(meta))
     # a cache from another install is used, with a warning naming the packages that differ
     assert meta["software"] == versions()

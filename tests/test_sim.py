@@ -40,15 +40,6 @@ def test_world_settings():
     assert cfg.substeps * cfg.time_step == pytest.approx(1 / 20)
 
 
-def test_object_torsional_friction_is_set_on_movable_bodies_only(shelf_scene):
-    spinning = 7  # getDynamicsInfo's field
-    for value in (0.0, 0.03):
-        with World(shelf_scene, SimConfig(object_spinning_friction=value)) as world:
-            info = world.client.getDynamicsInfo
-            assert info(world.body("box"), -1)[spinning] == pytest.approx(value)
-            assert info(world.body("shelf"), -1)[spinning] == 0.0
-
-
 def test_bodies_links_and_joints_by_name(shelf_scene):
     with World(shelf_scene) as world:
         assert world.body_names == ["assista", "table", "shelf", "box"]

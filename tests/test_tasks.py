@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from rc_bullet.config import SceneConfig, TaskConfig
+from rc_bullet.episodes import episode_rng
 from rc_bullet.registration import task_names
-from rc_bullet.rollout import episode_rng
 from rc_bullet.schema import ConfigError
 from rc_bullet.sim import physics_state
 from rc_bullet.skills import PRIMITIVE_NAMES, Move, primitive_target, run_plan, run_skill
@@ -48,24 +48,20 @@ def test_each_skill_reaches_its_subgoal_unperturbed(name):
         assert task.goal_reached() and task.failure is None
 
 
-def test_shelf_goal_needs_the_hand_withdrawn_by_params_goal_retracted_and_clearance():
+def test_shelf_goal_needs_the_hand_withdrawn():
     with make_task("shelf", TASK_CLASSES["shelf"].unperturbed(UNPERTURBED)) as task:
         task.reset(episode_rng(1, 0))
         assert run_plan(task).success
         away = float(
             np.linalg.norm(task.controller.tcp_pose().position - task.target_pose().position)
         )
-        assert away >= task.params.goal_retracted == 0.15  # the default
-        for needed, reached in ((away - 0.01, True), (away + 0.01, False)):
-            task.params = dataclasses.replace(task.params, goal_retracted=needed)
-            assert task.goal_reached() is reached
-        # params.goal_clearance: every part of the robot that far from the target
-        task.params = dataclasses.replace(task.params, goal_retracted=0.15)
-        gap = task.world.clearance(task.world.robot, task.detector.target, 0.5)
-        assert 0.03 < gap < 0.5
-        for needed, reached in ((gap - 0.01, True), (gap + 0.01, False)):
-            task.params = dataclasses.replace(task.params, goal_clearance=needed)
-            assert task.goal_reached() is reached
+        assert away >= 0.15  # GOAL_RETRACTED
+        # the hand back at the box: not the goal, though the box stands where it should
+        tcp = task.controller.tcp_pose()
+        toward = task.target_pose().position - tcp.position
+        task.controller.set_goal(Pose(tcp.position + toward * (1 - 0.1 / away), tcp.quat))
+        task.controller.step(20)
+        assert not task.goal_reached()
 
 
 @pytest.mark.parametrize("name", task_names())
@@ -206,21 +202,6 @@ def test_privileged_state_is_the_observation_then_the_true_target_pose(name):
             assert not np.allclose(task.observed_target_position(), true_pos)
 
 
-def test_observe_contact_adds_slip_and_the_wrist_force():
-    cfg = TaskConfig(params={"observe_contact": True})
-    with make_task("cluttered-shelf", cfg) as task, make_task("cluttered-shelf") as plain:
-        assert task.obs_size == plain.obs_size + 4
-        names = [n for n, _, _ in task.state_fields]
-        assert names.index("wrist_force") < names.index("clutter0_position")
-        obs = task.reset(episode_rng(0, 0))
-        np.testing.assert_array_equal(np.delete(obs, range(18, 22)), plain.reset(episode_rng(0, 0)))
-        assert obs[18] == -1.0  # nothing held yet
-        run_skill(task, task.plan()[0])  # Pick: held, barely turned
-        obs = task.observation()
-        assert 0.0 <= obs[18] < 0.1
-        np.testing.assert_array_equal(obs[19:22], task.detector.wrist_force())
-
-
 def test_task_defaults_and_config_override():
     with make_task("pick-place") as pp, make_task("shelf") as sh:
         assert pp.cfg.detector.force_threshold == 50.0
@@ -230,7 +211,9 @@ def test_task_defaults_and_config_override():
         assert sh.cfg.obs_noise_std == (0.01, 0.0, 0.02) and sh.cfg.obs_yaw_noise_std == 0.0
         assert "yaw_noise" not in sh.get_state()  # shelf snapshots are as before
         # version 2's Place: a compliant push whose goal is set at once
-        assert (sh.params.push_stiffness, sh.params.push_goal) == (300.0, "step")
+        assert sh.params.push_stiffness == 300.0
+        # the resolved config names every param in force
+        assert sh.cfg.params == {"push_stiffness": 300.0}
     det = dataclasses.replace(TaskConfig().detector, force_threshold=12.0)
     with make_task("shelf", TaskConfig(detector=det)) as t:
         assert t.cfg.detector.force_threshold == 12.0
@@ -243,13 +226,17 @@ def test_task_defaults_and_config_override():
     for bad in (0.0, -5.0, float("nan")):
         with pytest.raises(ConfigError, match="push_stiffness"):
             make_task("shelf", TaskConfig(params={"push_stiffness": bad}))
-    for bad in (0.0, float("nan")):
-        with pytest.raises(ConfigError, match="goal_retracted"):
-            make_task("shelf", TaskConfig(params={"goal_retracted": bad}))
-        with pytest.raises(ConfigError, match="goal_clearance"):
-            make_task("shelf", TaskConfig(params={"goal_clearance": bad}))
-    with pytest.raises(ConfigError, match=r"push_goal: .jump. is not one of"):
-        make_task("shelf", TaskConfig(params={"push_stiffness": 300.0, "push_goal": "jump"}))
+    # 0.1.0's trial params: accepted at the value now built in, refused otherwise
+    removed = r"push_goal was removed in rc_bullet 0\.2\.0"
+    with pytest.raises(ConfigError, match=removed):
+        make_task("shelf", TaskConfig(params={"push_goal": "path"}))
+    old_shelf = {"observe_relative": True, "opening_tolerance": 0.003, "push_goal": "step"}
+    with make_task("shelf", TaskConfig(params=old_shelf)) as t:
+        assert t.cfg.params == {"push_stiffness": 300.0}
+    with pytest.raises(ConfigError, match="observe_relative was removed"):
+        make_task("cluttered-shelf", TaskConfig(params={"observe_relative": True}))
+    with make_task("cluttered-shelf", TaskConfig(params={"observe_relative": False})) as t:
+        assert not t.relative_observation
     with pytest.raises(ConfigError, match="base_hieght"):
         make_task("stack", TaskConfig(params={"base_hieght": [0.1, 0.1]}))
 
@@ -349,7 +336,7 @@ def test_pick_place_grasp_follows_the_hand_yaw():
 
 
 def test_failures_name_the_bodies_touched():
-    from rc_bullet.rollout import run_nominal
+    from rc_bullet.episodes import run_nominal
 
     with make_task("pick-place") as task:
         summary = run_nominal(task, 11, 0)
@@ -376,14 +363,10 @@ def test_task_keeps_worlds_per_scene_and_refuses_a_snapshot_of_a_dropped_one():
             task.restore(snaps[0][0])  # its world was closed to keep two
 
 
-@pytest.mark.parametrize("push_goal", ["path", "step", None])
-def test_compliant_push_is_soft_along_the_approach_during_the_push_only(push_goal):
+def test_compliant_push_is_soft_along_the_approach_during_the_push_only():
     # params.push_stiffness: Place pushes in at that stiffness along x, stiff across and up;
-    # every other control step, and the controller afterwards, uses the robot's own (None:
-    # the defaults, version 2's step-goal push)
-    params = {} if push_goal is None else {"push_stiffness": 300.0, "push_goal": push_goal}
-    cfg = dataclasses.replace(NOISE_FREE, params=params)
-    with make_task("shelf", cfg) as task:
+    # every other control step, and the controller afterwards, uses the robot's own
+    with make_task("shelf", NOISE_FREE) as task:
         task.reset(episode_rng(0, 0))
         stiff = task.cfg.impedance.stiffness_position
         seen: list[tuple[str, tuple[float, ...]]] = []
@@ -454,77 +437,42 @@ def test_a_step_move_sets_its_goal_at_once(path):
             np.testing.assert_array_equal(goals[0], far.position)
 
 
-def test_version_1_push_is_stiff_throughout():
-    # params.push_stiffness: null is version 1's Place: the robot's own stiffness all along
-    cfg = dataclasses.replace(NOISE_FREE, params={"push_stiffness": None})
-    with make_task("shelf", cfg) as task:
-        task.reset(episode_rng(0, 0))
-        stiff = (task.cfg.impedance.stiffness_position,) * 3
-        seen: set[tuple[float, ...]] = set()
-        task.observers.append(lambda t: seen.add(tuple(t.controller.position_stiffness)))
-        assert run_plan(task).success
-        assert seen == {stiff}
+def _world_frame(task):
+    """The task's observation with the relative one switched off on this instance: the
+    cluttered shelf's (version 3's) layout of the same state."""
+    task.relative_observation, task.opening_band = False, 0.0
+    try:
+        return task.observation()
+    finally:
+        del task.relative_observation, task.opening_band
 
 
-# version 3's observation (world frame, no band): the shelf's defaults since version 4 are
-# observe_relative with a 3 mm band; the cluttered shelf's are still these
-WORLD_OBS = {"observe_relative": False, "opening_tolerance": 0.0}
-
-
-def test_shelf_defaults_to_the_banded_relative_observation_and_the_cluttered_shelf_does_not():
-    banded = TaskConfig(params={"observe_relative": True, "opening_tolerance": 0.003})
-    with make_task("shelf") as task, make_task("shelf", banded) as asked:
-        assert task.version == 4 and task.params == asked.params
-        assert task.cfg == asked.cfg  # datasets record the params in force
+def test_shelf_observes_relative_to_the_plan_and_the_cluttered_shelf_does_not():
+    with make_task("shelf") as task, make_task("cluttered-shelf") as cluttered:
+        assert task.version == 4 and task.relative_observation and task.opening_band == 0.003
         names = [n for n, _, _ in task.obs_fields]
         assert names[:3] == ["tcp_from_place", "tcp_rotation", "opening_over_hold"]
-        np.testing.assert_array_equal(task.reset(episode_rng(0, 2)), asked.reset(episode_rng(0, 2)))
-    world = TaskConfig(params=WORLD_OBS)
-    with make_task("cluttered-shelf") as cluttered, make_task("shelf", world) as v3:
-        assert cluttered.version == 3 and cluttered.cfg.params == {}
-        assert not cluttered.params.observe_relative and cluttered.params.opening_tolerance == 0
-        names = [n for n, _, _ in v3.obs_fields]
+        assert cluttered.version == 3 and not cluttered.relative_observation
+        names = [n for n, _, _ in cluttered.obs_fields]
         assert names[:3] == ["tcp_position", "tcp_rotation", "gripper_opening"]
-    with pytest.raises(ValueError, match="turning the first off needs opening_tolerance: 0"):
-        make_task("shelf", TaskConfig(params={"observe_relative": False}))
-
-
-@pytest.mark.parametrize("pose, opening", [(True, False), (False, True), (False, False)])
-def test_shelf_observation_drops_the_robot_fields_asked(pose, opening):
-    cfg = TaskConfig(params={"observe_pose": pose, "observe_opening": opening})
-    with make_task("shelf", cfg) as task, make_task("shelf") as plain:
-        names = [n for n, _, _ in task.obs_fields]
-        assert ("tcp_from_place" in names, "tcp_rotation" in names) == (pose, pose)
-        assert ("opening_over_hold" in names) is opening
-        obs, full = task.reset(episode_rng(0, 0)), plain.reset(episode_rng(0, 0))
-        assert obs.shape == (task.obs_size,) == (sum(n for _, n, _ in task.obs_fields),)
-        # the kept fields are the full observation's, in its order
-        start, keep = 0, []
-        for name, n, _ in plain.obs_fields:
-            if name in names:
-                keep += range(start, start + n)
-            start += n
-        np.testing.assert_array_equal(obs, full[keep])
 
 
 @pytest.mark.parametrize("shape", ["box", "can"])
 def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
-    # observe_relative: the same layout, the TCP, opening and target less the nominal model's
-    # place TCP, held half-width and place target for the object in the scene
+    # the same layout; the TCP, opening and target less the nominal model's place TCP, held
+    # half-width and place target for the object in the scene
     scene = dataclasses.replace(TaskConfig().scene, target_shape=shape)
-    cfg = TaskConfig(scene=scene, params={"observe_relative": True, "opening_tolerance": 0.0})
-    world = TaskConfig(scene=scene, params=WORLD_OBS)
-    with make_task("shelf", cfg) as task, make_task("shelf", world) as plain:
-        obs, full = task.reset(episode_rng(0, 3)), plain.reset(episode_rng(0, 3))
-        assert [n for _, n, _ in task.obs_fields] == [n for _, n, _ in plain.obs_fields]
+    with make_task("shelf", TaskConfig(scene=scene)) as task:
+        obs = task.reset(episode_rng(0, 3))
+        full = _world_frame(task)
         names = [n for n, _, _ in task.obs_fields]
-        assert names[:3] == ["tcp_from_place", "tcp_rotation", "opening_over_hold"]
         assert "target_position_observed" not in names and "target_from_place" in names
         offset = np.zeros(task.obs_size)
         offset[:3] = task.place_tcp()
-        offset[9] = task.target_size[1] / 2
         offset[10:13] = task.place_target()
-        np.testing.assert_allclose(obs, full - offset, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.delete(obs, 9), np.delete(full - offset, 9), atol=1e-12)
+        over = full[9] - task.target_size[1] / 2  # the opening less the held half-width
+        assert obs[9] == pytest.approx(np.sign(over) * max(abs(over) - 0.003, 0.0), abs=1e-12)
 
 
 def _field_start(task, name: str) -> int:
@@ -533,30 +481,12 @@ def _field_start(task, name: str) -> int:
     return sum(n for _, n, _ in task.obs_fields[: names.index(name)])
 
 
-@pytest.mark.parametrize("shape", ["box", "can"])
-def test_shelf_relative_opening_reads_zero_when_held(shape):
-    # the nominal grasp holds the object at its model's half-width, so a held can reads like
-    # a held box (3.0-3.5 against 2.0 cm as measured); an open hand reads wider on the box
-    # (a can's 6-7 cm nearly fills the 68 mm stroke, so it reads about 0 open or held)
-    scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
-    params = {"observe_relative": True, "opening_tolerance": 0.0}  # no band: the raw offset
-    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params=params)
-    with make_task("shelf", cfg) as task:
-        at = _field_start(task, "opening_over_hold")
-        open_hand = task.reset(episode_rng(0, 3))[at]
-        assert open_hand > 0.01 if shape == "box" else abs(open_hand) < 0.006
-        assert run_skill(task, task.plan()[0]).status != "failed"
-        assert task.detector.held
-        assert abs(task.observation()[at]) < 0.002
-
-
 @pytest.mark.parametrize("shape", ["box", "can", "bottle", "mustard"])
-def test_shelf_opening_tolerance_reads_held_as_zero_and_open_beyond(shape):
+def test_shelf_opening_band_reads_held_as_zero_and_open_beyond(shape):
     # a 3 mm dead band: a held object of any model width reads exactly 0; the open hand on
     # the 4 cm box reads its 14 mm of slack less the band
     scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
-    params = {"observe_relative": True, "opening_tolerance": 0.003}
-    cfg = dataclasses.replace(NOISE_FREE, scene=scene, params=params)
+    cfg = dataclasses.replace(NOISE_FREE, scene=scene)
     with make_task("shelf", cfg) as task:
         at = _field_start(task, "opening_over_hold")
         open_hand = task.reset(episode_rng(0, 3))[at]
@@ -567,16 +497,6 @@ def test_shelf_opening_tolerance_reads_held_as_zero_and_open_beyond(shape):
         assert run_skill(task, task.plan()[0]).status != "failed"
         assert task.detector.held
         assert task.observation()[at] == 0.0
-
-
-def test_shelf_opening_tolerance_is_checked():
-    with pytest.raises(ValueError, match="needs observe_relative"):
-        make_task("cluttered-shelf", TaskConfig(params={"opening_tolerance": 0.003}))
-    with pytest.raises(ValueError, match="needs observe_relative"):
-        params = {"observe_relative": False, "opening_tolerance": 0.003}
-        make_task("shelf", TaskConfig(params=params))
-    with pytest.raises(ValueError, match="opening_tolerance must be"):
-        make_task("shelf", TaskConfig(params={"observe_relative": True, "opening_tolerance": -1}))
 
 
 @pytest.mark.parametrize("shape", ["box", "mustard"])

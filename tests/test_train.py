@@ -7,7 +7,6 @@ import shutil
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,13 +22,15 @@ from rc_bullet.report import (
     archive,
     collect,
     recovery_by_type,
+    wall_times,
     write_report,
 )
+from rc_bullet.rundir import is_complete
 from rc_bullet.schema import ConfigError, load_yaml, to_dict
 from rc_bullet.software import KERNEL_ENV, differences, versions
 from rc_bullet.stats import mean_ci, wilson
-from rc_bullet.sweep import plan_jobs, run_job, wall_times
-from rc_bullet.train import is_complete, train
+from rc_bullet.sweep import plan_jobs, run_job
+from rc_bullet.train import train
 
 TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
 
@@ -445,52 +446,21 @@ def test_evaluate_with_an_unseen_object(datasets, tmp_path, capsys):
         evaluate("pick-place", [], 1, seed=0, target_object="can")
 
 
-def test_obs_cues_asks_the_policy_again_with_a_field_set_to_the_trained_objects(datasets, tmp_path):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "obs_cues", Path(__file__).resolve().parents[1] / "tools" / "obs_cues.py"
-    )
-    cues = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cues)
-    run = tmp_path / "rc"
-    train(tiny(datasets, "rc"), run, progress=False)
-    policy = load_policy(run)
-    ref_rows, names, slices = cues.failure_observations(policy, 8, 2, "box")
-    rows, _, _ = cues.failure_observations(policy, 8, 2, "can")
-    assert ref_rows and rows and names[-1] == "option:Place"
-    opening = slices["opening_over_hold"]
-    # version 4's band: a can held at its failures reads as a held box, exactly 0 (version 3's
-    # world-frame opening read it 1.2-1.4 cm wider: the cue the tool was written for)
-    assert any(o[opening][0] == 0.0 for _, o in rows)
-    assert any(o[opening][0] == 0.0 for _, o in ref_rows)
-    res = cues.cues(str(run), "can", ["opening_over_hold", "actions"], episodes=8, seed=2)
-    box = np.median([o[opening] for _, o in ref_rows])
-    assert res["medians"]["opening_over_hold"]["box"] == [round(float(box), 4)]
-    counts = {k: sum(sum(v.values()) for v in table.values()) for k, table in res["can"].items()}
-    assert set(counts) == {"as is", "opening_over_hold := box's", "actions := box's",
-                           "all of them := box's"}  # fmt: skip
-    assert set(counts.values()) == {len(rows)}
-    assert sum(sum(v.values()) for v in res["box"].values()) == len(ref_rows)
-    with pytest.raises(ValueError, match="unknown observation field"):
-        cues.cues(str(run), "can", ["finger_width"], episodes=8, seed=2)
-
-
 def test_evaluate_under_config_overrides(datasets, tmp_path, capsys):
     run = tmp_path / "rc"
     train(tiny(datasets, "rc"), run, progress=False)
     over = tmp_path / "torsion.yaml"
-    over.write_text("sim: {object_spinning_friction: 0.03}\n")
+    over.write_text("sim: {object_friction: 0.5}\n")
     argv = ["evaluate", "--task", "shelf", "--policy", str(run), "--episodes", "2", "--seed",
             "2", "--object", "can", "--json", "--quiet", "--config", str(over)]  # fmt: skip
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["config_overrides"] == {"sim": {"object_spinning_friction": 0.03}}
+    assert res["config_overrides"] == {"sim": {"object_friction": 0.5}}
     assert res["object"] == "can" and res["episodes"] == 2
     assert not (run / "eval.json").exists()  # a mismatched evaluation never replaces it
-    over.write_text("sim: {object_spining_friction: 0.03}\n")
+    over.write_text("sim: {object_frction: 0.5}\n")
     assert main(argv) == 2
-    assert "object_spining_friction" in capsys.readouterr().err
+    assert "object_frction" in capsys.readouterr().err
     clutter = tmp_path / "cluttered"
     train(tiny(datasets, "rc", task="cluttered-shelf", failures=str(datasets["cluttered-shelf"])),
           clutter, progress=False)  # fmt: skip
@@ -520,10 +490,11 @@ def test_a_failing_run_does_not_stop_the_sweep(datasets, tmp_path):
 
 
 def test_sweep_discovers_under_its_task_config_and_refuses_another(datasets, tmp_path, capsys):
-    from rc_bullet.sweep import SweepError, check_datasets, discover_job, failures_dir
+    from rc_bullet.rundir import failures_dir
+    from rc_bullet.sweep import SweepError, check_datasets, discover_job
 
-    # version 3's world-frame observation on the shelf (version 4 defaults to the banded one)
-    world = TaskConfig(params={"observe_relative": False, "opening_tolerance": 0.0})
+    # a softer push into the shelf than the default
+    world = TaskConfig(params={"push_stiffness": 200.0})
     root = tmp_path / "sweep"
     discover_job("shelf", 1, 0, str(failures_dir(root, "shelf")), world)
     assert FailureDataset(failures_dir(root, "shelf")).task_config.params == world.params

@@ -2,10 +2,8 @@
 """Benchmarks of the world layer, printed as ratios measured in the same run.
 
 1. Control steps/s through the wrapper + impedance controller vs raw ``stepSimulation`` of
-   the same scene (free-space motion; goal >= 0.75), and where the loop's time goes: with
-   the model evaluated at every physics step (the default) and once per control step
-   (``ImpedanceConfig.model_every = substeps``), with how far the two motions part, and
-   the ratio a law costing nothing would reach in the same loop (the state read and the
+   the same scene (free-space motion; goal >= 0.75), where the loop's time goes, and the
+   ratio a law costing nothing would reach in the same loop (the state read and the
    torque write alone): the bound on any law evaluated in Python before each physics step.
 2. A reset into a recorded state of a different scene: pooled worlds + ``restoreState`` vs
    rebuilding the world (goal <= 10 ms median, bit-exact).
@@ -23,7 +21,6 @@ import time
 
 import numpy as np
 
-from rc_bullet.config import ImpedanceConfig
 from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import sample_scene
@@ -32,23 +29,15 @@ from rc_bullet.snapshot import max_state_difference
 from rc_bullet.types import Pose
 
 
-def bench_control(n_control: int, held_model: bool = False, block: int = 5) -> dict:
+def bench_control(n_control: int, block: int = 5) -> dict:
     """The impedance loop against bare PyBullet, interleaved in blocks of ``block`` control
     steps that start from the same state (saved untimed, then restored), so that a shared
     machine's drift falls on both sides alike: per block, bare physics holding the arm, the
     law timed inside the loop, then the loop as the tasks run it, which carries on."""
     spec = sample_scene(np.random.default_rng(0), "shelf")
     with World(spec) as world:
-        gains = ImpedanceConfig(model_every=world.cfg.substeps if held_model else 1)
-        ctl = ArmController(world, gains=gains)
-        home = world.save()
+        ctl = ArmController(world)
         goal = Pose(ctl.goal.position + np.array([0.0, 0.15, -0.10]), ctl.goal.quat)
-        ctl.set_goal(goal)
-        path = []  # the TCP path, untimed, for the distance between the two laws' motions
-        for _ in range(n_control):
-            ctl.step(1)
-            path.append(ctl.tcp_pose().position)
-        world.restore(home)
         ctl.set_goal(goal)
         client, sub = world.client, world.cfg.substeps
         rid = world.body(world.robot)
@@ -96,18 +85,7 @@ def bench_control(n_control: int, held_model: bool = False, block: int = 5) -> d
         # the ratio a law costing nothing would reach in this loop: the bound on any law
         # evaluated in Python before each physics step
         "zero_cost_law_ratio": raw_s / (loop_s - spent[0]),
-        "path": np.array(path),
     }
-
-
-def bench_control_modes(n_control: int) -> dict:
-    """Both evaluations of the model, plus the TCP distance between their motions."""
-    out = {mode: bench_control(n_control, mode == "held") for mode in ("every", "held")}
-    gap = float(np.linalg.norm(out["every"]["path"] - out["held"]["path"], axis=1).max())
-    for r in out.values():
-        del r["path"]
-    out["held"]["max_tcp_gap_m"] = gap
-    return out
 
 
 def bench_reset(repeats: int) -> dict:
@@ -173,27 +151,21 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     res = {
-        "control": bench_control_modes(args.repeats),
+        "control": bench_control(args.repeats),
         "reset": bench_reset(args.repeats),
         "ik": bench_ik(max(20, args.repeats // 4)),
     }
     if args.json:
         print(json.dumps(res))
         return
-    r, k = res["reset"], res["ik"]
-    for mode, label in (("every", "model every physics step"), ("held", "model per control step")):
-        c = res["control"][mode]
-        print(
-            f"control ({label}): {c['control_steps_per_s']:.0f} control steps/s with impedance "
-            f"vs {c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.75); "
-            f"per physics step: physics {c['raw_us_per_physics_step']:.1f} us, law "
-            f"{c['law_us_per_physics_step']:.1f} us, state read + torques "
-            f"{c['io_us_per_physics_step']:.1f} us; a law costing nothing would give "
-            f"{c['zero_cost_law_ratio']:.2f}"
-        )
+    r, k, c = res["reset"], res["ik"], res["control"]
     print(
-        f"  the two motions part by at most {res['control']['held']['max_tcp_gap_m'] * 1e3:.2f}"
-        " mm (TCP)"
+        f"control: {c['control_steps_per_s']:.0f} control steps/s with impedance "
+        f"vs {c['raw_control_steps_per_s']:.0f} raw -> ratio {c['ratio']:.2f} (goal >= 0.75); "
+        f"per physics step: physics {c['raw_us_per_physics_step']:.1f} us, law "
+        f"{c['law_us_per_physics_step']:.1f} us, state read + torques "
+        f"{c['io_us_per_physics_step']:.1f} us; a law costing nothing would give "
+        f"{c['zero_cost_law_ratio']:.2f}"
     )
     print(
         f"reset into another scene: pooled {r['pooled_reset_ms_median']:.3f} ms vs rebuild "

@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from rc_bullet import rundir
 from rc_bullet import sim as sim_module
 from rc_bullet import train as train_module
 from rc_bullet.config import TrainConfig
@@ -91,7 +92,7 @@ def measure(task: str, steps: int, failures: int, episodes: int, out: Path) -> d
     }
     per_step["other"] = learn_s / sim_steps - sum(per_step.values())
     curve_points = PROTOCOL_STEPS // PROTOCOL_EVAL_EVERY + 1
-    n_curve = max(len(json.loads((out / "run" / "curve.json").read_text())), 1)
+    n_curve = max(len(rundir.read_curve(out / "run")), 1)
     run = {
         "training": learn_s / sim_steps * PROTOCOL_STEPS,
         "curve": curve_s / n_curve * curve_points,

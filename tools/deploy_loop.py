@@ -15,12 +15,9 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from rc_bullet.config import EnvConfig, TaskConfig
 from rc_bullet.envs import RecoveryMDP
-from rc_bullet.evaluate import eval_rng
-from rc_bullet.prefixes import simulate_prefixes
+from rc_bullet.episodes import evaluation_episodes
 from rc_bullet.runtime import Recoverer, RecoveryAction
 from rc_bullet.schema import from_dict
 from rc_bullet.tasks import TASK_CLASSES, make_task
@@ -41,13 +38,13 @@ def deploy(export: str, episodes: int, seed: int) -> dict:
     task = make_task(rec.task, cfg)
     nominal, detail = 0, []
     try:
-        prefixes = simulate_prefixes(task, episodes, lambda k: eval_rng(seed, k))
-        for i, outcome, noise_seed in prefixes:
+        for ep in evaluation_episodes(task, episodes, seed):
+            i, outcome = ep.index, ep.outcome
             if outcome == "success":
                 nominal += 1
-            if noise_seed is None:
+            if not ep.failed:
                 continue
-            task.begin_recovery(np.random.default_rng(noise_seed))
+            ep.begin_recovery(task)
             mdp = RecoveryMDP(task, env_cfg, METHOD_MODES[rec.method])
             rec.reset()
             mdp.start()

@@ -25,9 +25,9 @@ import yaml
 
 from rc_bullet.assets import RobotDescription
 from rc_bullet.config import TaskConfig
+from rc_bullet.episodes import run_nominal
 from rc_bullet.registration import task_names
 from rc_bullet.robot import ArmModel
-from rc_bullet.rollout import run_nominal
 from rc_bullet.schema import to_dict
 from rc_bullet.tasks import TASK_CLASSES, make_task
 

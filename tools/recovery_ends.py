@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rc_bullet import rundir
 from rc_bullet.report import LABELS, collect
 from rc_bullet.skills import PRIMITIVE_NAMES
 from rc_bullet.vocab import METHOD_MODES
@@ -56,7 +57,7 @@ def end_of(detail: dict[str, Any], first_option: int | None, max_primitives: int
 
 def _run_layout(run: dict[str, Any], method: str) -> tuple[int | None, int]:
     """A run's first option index (None: no options) and primitive budget, from its config."""
-    env = yaml.safe_load((Path(run["dir"]) / "config.yaml").read_text()).get("env") or {}
+    env = yaml.safe_load((Path(run["dir"]) / rundir.CONFIG).read_text()).get("env") or {}
     mode = METHOD_MODES[method]  # type: ignore[index]
     if mode == "rlr":  # primitives and the gripper, no options
         return None, int(env.get("rlr_max_primitives", 100))

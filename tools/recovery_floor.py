@@ -26,13 +26,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rc_bullet.config import LazyConfig, TaskConfig
+from rc_bullet.config import PPConfig, TaskConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import GRIPPER_NAMES, RecoveryMDP, StateValue, run_recovery
-from rc_bullet.evaluate import eval_rng, with_target_object
-from rc_bullet.lazy import Preconditions
+from rc_bullet.episodes import evaluation_episodes
+from rc_bullet.evaluate import with_target_object
+from rc_bullet.preconditions import Preconditions
 from rc_bullet.schema import load_yaml
-from rc_bullet.skills import PRIMITIVE_NAMES, run_plan
+from rc_bullet.skills import PRIMITIVE_NAMES
 from rc_bullet.tasks import TASK_CLASSES, ShelfTask, Task, make_task
 from rc_bullet.types import FailureEvent
 
@@ -187,7 +188,7 @@ def floor(
     tasks' box for another object, as ``rc-bullet evaluate --object`` does. ``cfg`` is the
     task config (``rc-bullet evaluate --config``), the default without it. ``pp_dataset``: a
     failure dataset of the task whose trajectories PP's preconditions are fitted on (the
-    default :class:`LazyConfig`, seed 0), to add their pick after each sequence. ``by_push``
+    default :class:`PPConfig`, seed 0), to add their pick after each sequence. ``by_push``
     (shelf tasks) splits each failure type by how far the target still was from the place
     target along the approach (:data:`PUSH_BINS`): a floor-edge strike early in the push,
     or a failure near its end, where a fresh 15 cm Place overshoots.
@@ -198,7 +199,7 @@ def floor(
         if ds.task_name != task_name:
             raise ValueError(f"{pp_dataset} is a {ds.task_name!r} dataset, not {task_name!r}")
         n_skills = len(TASK_CLASSES[task_name].skill_names)
-        pre, _ = Preconditions.fit(ds.trajectories(), n_skills, LazyConfig())
+        pre, _ = Preconditions.fit(ds.trajectories(), n_skills, PPConfig())
     failures: Counter[str] = Counter()
     nominal = 0
     cfg = cfg or TaskConfig()
@@ -208,26 +209,21 @@ def floor(
         on_task = None if pre is None else _OnTask(pre, task)
         policies = scripted(task_name, on_task, chosen)
         recovered = {name: Counter() for name in policies}
-        for i in range(episodes):
-            rng = eval_rng(seed, i)
-            task.reset(rng)
-            result = run_plan(task)
-            if result.success:
+        for ep in evaluation_episodes(task, episodes, seed):
+            if ep.outcome == "success":
                 nominal += 1
+            if ep.state is None:
                 continue
-            if result.failure is None:
-                continue
+            assert task.failure is not None  # the task stands at the live failure
             kind = kind_of(
-                result.failure,
+                task.failure,
                 task.detector.clutter if by_contact else (),
                 push_to_go(task) if by_push else None,
             )
             failures[kind] += 1
-            snap = task.save()
-            noise_seed = int(rng.integers(2**63))
+            snap = ep.state()
             for name, (mode, make_act) in policies.items():
-                task.restore(snap)
-                task.begin_recovery(np.random.default_rng(noise_seed))
+                ep.begin_recovery(task, snap)
                 ok = run_recovery(RecoveryMDP(task, None, mode), make_act()).success
                 recovered[name][kind] += int(ok)
     return {

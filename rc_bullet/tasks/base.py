@@ -12,9 +12,8 @@ from __future__ import annotations
 import dataclasses
 import typing
 from collections import OrderedDict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -24,7 +23,7 @@ from rc_bullet.control import ArmController
 from rc_bullet.detect import FailureDetector
 from rc_bullet.robot import ArmModel
 from rc_bullet.scene import Layout, SceneSpec, sample_scene
-from rc_bullet.schema import ConfigError, from_dict
+from rc_bullet.schema import ConfigError, from_dict, to_dict
 from rc_bullet.sim import World
 from rc_bullet.skills import Skill
 from rc_bullet.snapshot import DiskSnapshot, Snapshot, SnapshotError
@@ -63,37 +62,20 @@ class Task:
     default_noise_std: ClassVar[tuple[float, float, float]] = (0.0, 0.0, 0.0)
     default_yaw_noise_std: ClassVar[float] = 0.0
     start_q: ClassVar[tuple[float, ...] | None] = None  # arm joints (rad); None = robot home
-    # the task's own parameters (TaskConfig.params), a frozen dataclass; None: it takes none
+    # the task's own parameters (TaskConfig.params), a frozen dataclass whose defaults are
+    # the task's; None: it takes none
     Params: ClassVar[type | None] = None
-    # this task's defaults for some of them, where they differ from the dataclass's (a task
-    # changes a default with its version while a sibling task keeps the old one)
-    default_params: ClassVar[Mapping[str, Any]] = MappingProxyType({})
     # the view of pictures and videos (rc-bullet render, env.render())
     camera: ClassVar[Camera] = Camera(target=(0.6, 0.0, 0.1), distance=1.3, yaw=-110.0, pitch=-30.0)
 
     def __init__(self, cfg: TaskConfig | None = None, max_worlds: int = 1) -> None:
-        cfg = cfg or TaskConfig()
-        threshold = cfg.detector.force_threshold
-        threshold = self.default_force_threshold if threshold is None else threshold
-        slip = cfg.detector.slip_alone
-        slip = self.default_slip_alone if slip is None else slip
-        det = dataclasses.replace(cfg.detector, force_threshold=threshold, slip_alone=slip)
-        noise = cfg.obs_noise_std if cfg.obs_noise_std is not None else self.default_noise_std
-        yaw = cfg.obs_yaw_noise_std
-        yaw = self.default_yaw_noise_std if yaw is None else yaw
-        # resolved like the detector's and the noise's: datasets and caches record the params
-        # in force, so a changed default cannot pass for the old one
-        params = {**self.default_params, **cfg.params}
-        self.cfg = dataclasses.replace(
-            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw, params=params
+        self.cfg = self.resolve(cfg)
+        self.params: Any = (
+            None if self.Params is None else from_dict(self.Params, self.cfg.params, "params")
         )
-        self.force_threshold = float(threshold)  # N, the detector's collision level
-        if self.Params is None:
-            if params:
-                raise ConfigError(f"task {self.name!r} takes no params, got {sorted(params)}")
-            self.params: Any = None
-        else:
-            self.params = from_dict(self.Params, params, f"TaskConfig.params ({self.name})")
+        det = self.cfg.detector
+        assert det.force_threshold is not None
+        self.force_threshold = float(det.force_threshold)  # N, the detector's collision level
         if max_worlds < 1:
             raise ValueError("max_worlds must be >= 1")
         self.max_worlds = max_worlds
@@ -105,6 +87,34 @@ class Task:
         # called after every control step (e.g. to record trajectories); not snapshot state
         self.observers: list[Callable[[Task], None]] = []
         self._clear_episode_state(np.random.default_rng(0))
+
+    @classmethod
+    def resolve(cls, cfg: TaskConfig | None = None) -> TaskConfig:
+        """``cfg`` with every default this task fills in written out: the detector's force
+        threshold and slip monitor, the observation noise, and the task's params (every
+        field of :attr:`Params`, checked). This is the configuration in force, what datasets,
+        caches and ``rc-bullet config`` record, so a changed default cannot pass for the old
+        one; resolving it again changes nothing."""
+        cfg = cfg or TaskConfig()
+        def given(value: Any, default: Any) -> Any:
+            return default if value is None else value
+
+        det = dataclasses.replace(
+            cfg.detector,
+            force_threshold=given(cfg.detector.force_threshold, cls.default_force_threshold),
+            slip_alone=given(cfg.detector.slip_alone, cls.default_slip_alone),
+        )
+        noise = given(cfg.obs_noise_std, cls.default_noise_std)
+        yaw = given(cfg.obs_yaw_noise_std, cls.default_yaw_noise_std)
+        if cls.Params is None:
+            if cfg.params:
+                raise ConfigError(f"task {cls.name!r} takes no params, got {sorted(cfg.params)}")
+            params: dict[str, Any] = {}
+        else:
+            params = to_dict(from_dict(cls.Params, cfg.params, f"TaskConfig.params ({cls.name})"))
+        return dataclasses.replace(
+            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw, params=params
+        )
 
     @classmethod
     def unperturbed(cls, cfg: TaskConfig) -> TaskConfig:

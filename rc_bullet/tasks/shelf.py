@@ -34,9 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
-from types import MappingProxyType
-from typing import Any, Literal, get_args
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -68,12 +66,8 @@ GOAL_TILT = np.radians(11.0)
 GOAL_RETRACTED = 0.15
 
 
-PushGoal = Literal["path", "step"]
-PUSH_GOALS = get_args(PushGoal)
-
-
 TARGET_FIELD: ObsField = ("target_position_observed", 3, "m, world frame, noisy")
-# ``observe_relative``: the robot's fields and the target's as the nominal model sees them
+# the relative observation: the robot's fields and the target's as the nominal model sees them
 RELATIVE_ROBOT_FIELDS: tuple[ObsField, ...] = (
     ("tcp_from_place", 3, "m, world axes: the TCP less the plan's place TCP for this object"),
     ROBOT_FIELDS[1],
@@ -85,85 +79,50 @@ RELATIVE_TARGET_FIELD: ObsField = (
     "m, world axes, noisy: the observed target less the place target",
 )
 
-CONTACT_FIELDS: tuple[ObsField, ...] = (
-    ("target_slip", 1, "rad, the target's turn in the hand since the grasp; -1 if not held"),
-    ("wrist_force", 3, "N, world frame, external force at the wrist"),
-)
+# what 0.1.0's trial-only params ran at in these tasks (accepted at that value, refused at any
+# other: rc_bullet.schema)
+_REMOVED_PARAMS: dict[str, Any] = {
+    "push_goal": "step",
+    "goal_retracted": GOAL_RETRACTED,
+    "goal_clearance": None,
+    "observe_contact": False,
+    "observe_opening": True,
+    "observe_pose": True,
+}
 
 
 @dataclasses.dataclass(frozen=True)
 class ShelfParams:
-    """``TaskConfig.params`` of the shelf tasks. ``push_stiffness`` (N/m, or None for the
-    robot's own, with a path goal: version 1's push): position stiffness along the approach
-    (world x) while Place pushes in. 300 N/m is the authors' kp = 150 s^-2 times a 2 kg
-    (Panda-like) task-space inertia; our arm's own along x is about 9 kg.
-    ``push_goal`` (with a ``push_stiffness``): ``"path"`` moves the push's goal in at the
-    approach speed; ``"step"`` sets it PLACE_IN ahead at once, as the authors' absolute OSC
-    goal, so the push presses with the stiffness times the distance left: hard on an
-    obstacle met early (the floor's front edge), softly on one met near the end (a jam).
-    ``goal_retracted`` (m): how far the TCP must be from the target's centre for the goal
-    (the hand has withdrawn); the authors' test uses 0.2 on the same distance.
-    ``goal_clearance`` (m, or None: not tested): the goal also needs every part of the robot
-    at least this far from the target, so a hand that stays at the box does not count.
-    ``observe_contact`` adds to the observation what the authors' shelf observation has and
-    ours lacks: the target's turn in the hand since the grasp (rad, -1 when not held; their
-    "slip") and the external wrist force (3, N, world frame; their collision flag and contact
-    direction come from the wrist's F/T signal).
-    ``observe_opening`` (default on): the finger opening in the observation. Off, the policy
-    cannot read the held object's width, which a box-trained policy takes for "not holding"
-    on a wider can or bottle (docs/results "Table II").
-    ``observe_pose`` (default on): the TCP's position and rotation in the observation. The
-    paper's shelf observation has no robot state at all (the noisy target position and the
-    actions taken): ``observe_pose: false`` with ``observe_opening: false`` is that one
-    (plus the shelf's floor centre and height).
-    ``observe_relative`` (default off; on for the shelf task from its version 4, see
-    ``ShelfTask.default_params``): the TCP's position, the finger opening and the
-    target's observed position as the nominal model sees them for the object it holds: less
-    the plan's place TCP (:meth:`ShelfTask.place_tcp`), less the object's half-width across
-    the jaws, less the place target. For one object this is the same information (each offset
-    is a function of the shelf's pose and the object's model); across objects it lines up
-    the failure states a box-trained policy meets with a can's or a bottle's
-    (docs/results "Table II").
-    ``opening_tolerance`` (m per finger, default 0; 0.003 for the shelf task from its version
-    4; needs ``observe_relative``): a dead band
-    on ``opening_over_hold``: an opening within this much of the held half-width reads 0,
-    one beyond it reads the excess. An object's width is known only to a few mm (and a can
-    or bottle fills the stroke), while a dropped object closes the fingers by centimetres:
-    the band keeps "held or not" and drops the object's exact width, which a box-trained
-    policy otherwise reads as a different state (docs/results "Table II")."""
+    """``TaskConfig.params`` of the shelf task. ``push_stiffness`` (N/m): the position
+    stiffness along the approach (world x) while Place pushes in, its goal set PLACE_IN ahead
+    at once (as the authors' absolute OSC goal), so the push presses with the stiffness times
+    the distance left: hard on an obstacle met early (the floor's front edge), softly on one
+    met near the end (a jam). 300 N/m is the authors' kp = 150 s^-2 times a 2 kg (Panda-like)
+    task-space inertia; our arm's own along x is about 9 kg."""
 
-    push_stiffness: float | None = 300.0
-    push_goal: PushGoal = "step"
-    goal_retracted: float = GOAL_RETRACTED
-    goal_clearance: float | None = None
-    observe_contact: bool = False
-    observe_opening: bool = True
-    observe_pose: bool = True
-    observe_relative: bool = False
-    opening_tolerance: float = 0.0
+    push_stiffness: float = 300.0
+
+    REMOVED: ClassVar[dict[str, Any]] = {
+        **_REMOVED_PARAMS,
+        "observe_relative": True,
+        "opening_tolerance": 0.003,
+    }
 
     def __post_init__(self) -> None:
-        tol = self.opening_tolerance
-        if not (math.isfinite(tol) and tol >= 0):
-            raise ValueError(f"opening_tolerance must be a finite width >= 0 m, got {tol}")
-        if tol > 0 and not self.observe_relative:
-            raise ValueError(
-                "opening_tolerance needs observe_relative: true (it bands the opening less "
-                "the held half-width); the shelf's defaults are observe_relative: true, "
-                "opening_tolerance: 0.003, so turning the first off needs opening_tolerance: 0"
-            )
         k = self.push_stiffness
-        if k is not None and not (math.isfinite(k) and k > 0):
-            raise ValueError(f"push_stiffness must be a finite value > 0 N/m or null, got {k}")
-        if self.push_goal not in PUSH_GOALS:
-            raise ValueError(f"push_goal must be one of {PUSH_GOALS}, got {self.push_goal!r}")
-        c = self.goal_clearance
-        if c is not None and not (math.isfinite(c) and c > 0):
-            raise ValueError(f"goal_clearance must be a finite distance > 0 m or null, got {c}")
-        if not (math.isfinite(self.goal_retracted) and self.goal_retracted > 0):
-            raise ValueError(
-                f"goal_retracted must be a finite distance > 0 m, got {self.goal_retracted}"
-            )
+        if not (math.isfinite(k) and k > 0):
+            raise ValueError(f"push_stiffness must be a finite value > 0 N/m, got {k}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ClutteredShelfParams(ShelfParams):
+    """``TaskConfig.params`` of the cluttered shelf: the shelf's."""
+
+    REMOVED: ClassVar[dict[str, Any]] = {
+        **_REMOVED_PARAMS,
+        "observe_relative": False,
+        "opening_tolerance": 0.0,
+    }
 
 
 class ShelfPick:
@@ -221,15 +180,9 @@ class ShelfPlace:
         inside = start + np.array([PLACE_IN, 0.0, 0.0])
         k = task.params.push_stiffness
         stiff = task.cfg.impedance.stiffness_position
-        # the later phases start from where the push left the hand (where a stiff push
-        # ends, at its goal, this is the plan's own down and retract poses)
+        # the later phases start from where the push left the hand
         return [
-            Move(
-                keep_orientation(task, inside),
-                APPROACH_SPEED,
-                None if k is None else (k, stiff, stiff),
-                path=k is None or task.params.push_goal == "path",
-            ),
+            Move(keep_orientation(task, inside), APPROACH_SPEED, (k, stiff, stiff), path=False),
             MoveBy((0.0, 0.0, -PLACE_DOWN), APPROACH_SPEED),
             Grip(task.world.robot_desc.gripper_open),
             MoveBy((-RETRACT, 0.0, 0.0)),
@@ -242,17 +195,19 @@ class ShelfPlace:
 class ShelfTask(Task):
     """Shelf: one box on the table, into the shelf (paper's nominal success: 51 %).
 
-    Observation (float64, in order): TCP position (3, m) and rotation (6, first two columns;
-    not with ``params.observe_pose: false``), finger opening (1, m; not with
-    ``params.observe_opening: false``), the target's observed
-    position (3, m, noisy), the shelf's floor centre
-    (3, m), the shelf's interior height (1, m), actions taken so far (1). Everything but the
-    target's position is observed exactly. With ``params.observe_relative`` (this task's
-    default since version 4; the cluttered shelf's is off) the TCP position, the opening and
-    the target's position are less the plan's place TCP, the held object's half-width and the
-    place target (same sizes, other names), and ``params.opening_tolerance`` (default
-    0.003 m here) bands the opening: version 3's observation is ``params: {observe_relative:
-    false, opening_tolerance: 0}``.
+    Observation (float64, in order): the TCP's position (3, m) and rotation (6, first two
+    columns), the finger opening (1, m), the target's observed position (3, m, noisy), the
+    shelf's floor centre (3, m), the shelf's interior height (1, m), actions taken so far (1).
+    Everything but the target's position is observed exactly. Where
+    ``relative_observation`` holds (this task, from its version 4; not the cluttered shelf)
+    the TCP position, the opening and the target's position are as the nominal model sees
+    them for the object it holds: less the plan's place TCP (:meth:`place_tcp`), less the
+    object's half-width across the jaws, less the place target (same sizes, other names).
+    For one object this is the same information (each offset is a function of the shelf's
+    pose and the object's model); across objects it lines up the failure states a
+    box-trained policy meets with a can's or a bottle's. ``opening_band`` (m per finger) is
+    a dead band on that opening: within it of the held half-width it reads 0, beyond it the
+    excess, so "held or not" stays and the object's exact width (known to a few mm) goes.
     """
 
     name = "shelf"
@@ -263,12 +218,11 @@ class ShelfTask(Task):
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     Params = ShelfParams
+    relative_observation: ClassVar[bool] = True
+    opening_band: ClassVar[float] = 0.003  # m per finger
     default_force_threshold = 30.0
     default_slip_alone = True
     default_noise_std = (0.01, 0.0, 0.02)
-    # version 4's observation (docs/results "Table II"): the same information about the box
-    # as version 3's, and a can's or a bottle's failure states next to the box's
-    default_params = MappingProxyType({"observe_relative": True, "opening_tolerance": 0.003})
     # TCP at (0.60, 0, 0.25) in SIDE_GRASP, wrist bent (q5 < 0): the side grasps and the shelf
     # stay on this branch, clear of the straight-wrist singularity q5 = 0
     start_q = (0.0, 0.15341, 2.37595, 0.0, -0.95857, 0.0)
@@ -276,21 +230,14 @@ class ShelfTask(Task):
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
-        relative = self.params.observe_relative
+        relative = self.relative_observation
         return (
-            *self._robot_kept(RELATIVE_ROBOT_FIELDS if relative else ROBOT_FIELDS),
+            *(RELATIVE_ROBOT_FIELDS if relative else ROBOT_FIELDS),
             RELATIVE_TARGET_FIELD if relative else TARGET_FIELD,
             ("shelf_floor_center", 3, "m, world frame"),
             ("shelf_height", 1, "m"),
             ("actions", 1, "count"),
-            *(CONTACT_FIELDS if self.params.observe_contact else ()),
         )
-
-    def _robot_kept(self, robot: Sequence[Any]) -> list[Any]:
-        """The parts of the robot's observation (TCP position, rotation, finger opening; their
-        fields or values) that ``params.observe_pose`` and ``observe_opening`` keep."""
-        p = self.params
-        return [*(robot[:2] if p.observe_pose else ()), *(robot[2:] if p.observe_opening else ())]
 
     def plan(self) -> list[Skill]:
         return [ShelfPick(), ShelfMove(), ShelfPlace()]
@@ -335,30 +282,26 @@ class ShelfTask(Task):
         if pose.rotation[2, 2] < np.cos(GOAL_TILT):
             return False
         tcp = self.controller.tcp_pose().position
-        if norm(tcp - pose.position) < self.params.goal_retracted:
+        if norm(tcp - pose.position) < GOAL_RETRACTED:
             return False
-        if any(o == self.detector.target for _, o, _, _ in self.world.contacts(self.world.robot)):
-            return False
-        c = self.params.goal_clearance
-        return c is None or self.world.clearance(self.world.robot, self.detector.target, c) >= c
+        robot_contacts = self.world.contacts(self.world.robot)
+        return not any(o == self.detector.target for _, o, _, _ in robot_contacts)
 
     def _observe(self) -> list[np.ndarray | float]:
         robot, target = self.robot_observation(), self.observed_target_position()
-        if self.params.observe_relative:
+        if self.relative_observation:
             robot[0] = robot[0] - self.place_tcp()
             over = float(robot[2]) - self.target_size[1] / 2
-            tol = self.params.opening_tolerance
+            tol = self.opening_band
             robot[2] = math.copysign(max(abs(over) - tol, 0.0), over)
             target = target - self.place_target()
         out: list[np.ndarray | float] = [
-            *self._robot_kept(robot),
+            *robot,
             target,
             self.shelf_center(),
             self.shelf.interior[2],
             self.actions,
         ]
-        if self.params.observe_contact:
-            out += [self.detector.slip(), self.detector.wrist_force()]
         return out
 
 
@@ -371,10 +314,11 @@ class ClutteredShelfTask(ShelfTask):
     name = "cluttered-shelf"
     layout = "cluttered-shelf"
     # 3: the slip monitor on by default, as on the shelf (2: off). It keeps the world-frame
-    # observation (ShelfParams' own defaults) until its protocol is run with the shelf's
-    # version-4 one
+    # observation: the shelf's relative one did not help here (ten paired seeds, -1.0 points)
     version = 3
-    default_params = MappingProxyType({})
+    Params = ClutteredShelfParams
+    relative_observation = False
+    opening_band = 0.0
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
