@@ -2,6 +2,6 @@
 
 from rc_bullet.registration import register_envs
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 register_envs()

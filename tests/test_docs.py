@@ -68,3 +68,12 @@ def test_a_missing_file_and_heading_are_found(tmp_path):
 def test_relative_links_resolve(page):
     bad = broken_links(page)
     assert not bad, f"{page.relative_to(ROOT)}: broken links {bad}"
+
+
+def test_the_cli_reference_page_is_the_parsers(monkeypatch):
+    # docs/cli.md is generated (tools/gen_cli_docs.py); a changed option must regenerate it
+    monkeypatch.setenv("COLUMNS", "100")
+    from rc_bullet.cli import reference_markdown
+
+    page = (ROOT / "docs" / "cli.md").read_text()
+    assert page == reference_markdown(), "docs/cli.md is stale: run python tools/gen_cli_docs.py"

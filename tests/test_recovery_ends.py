@@ -9,7 +9,7 @@ import pytest
 from rc_bullet.skills import PRIMITIVE_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
-ARCHIVE = ROOT / "docs" / "results" / "runs" / "cluttered-v3"
+ARCHIVE = ROOT / "results" / "cluttered-shelf-v3"
 
 
 def _tool():
