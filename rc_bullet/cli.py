@@ -24,7 +24,7 @@ from rc_bullet.commands import (
     cmd_train,
 )
 from rc_bullet.registration import task_names
-from rc_bullet.scene import LAYOUTS, SceneError
+from rc_bullet.scene import SceneError
 from rc_bullet.schema import ConfigError
 from rc_bullet.vocab import METHODS, OBJECT_SHAPES
 
@@ -72,14 +72,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--n", type=int, required=True, help="number of scenes")
     s.add_argument("--seed", type=int, required=True)
     s.add_argument("--out", type=Path, required=True, help="new output directory")
-    s.add_argument("--layout", choices=LAYOUTS, default="shelf")
+    s.add_argument("--task", choices=task_names(), default="shelf", help="whose scenes")
     s.add_argument(
         "--shape",
         choices=OBJECT_SHAPES,
         default=None,
         help="the object to shelve (default: the config's, a box)",
     )
-    s.add_argument("--config", type=Path, default=None, help="YAML file of SceneConfig keys")
+    s.add_argument(
+        "--config", type=Path, default=None, help="YAML file of the task's scene keys"
+    )
     s.add_argument("--no-preview", action="store_true", help="skip the PNG previews")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_scenes)

@@ -5,37 +5,37 @@ functions, so ``rc-bullet --help`` starts fast."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 
-from rc_bullet.config import SceneConfig, TaskConfig, TrainConfig
+from rc_bullet.config import TaskConfig, TrainConfig
 from rc_bullet.schema import from_dict, load_yaml, read_yaml_mapping, to_dict
 
 
-def _scene_config(args: argparse.Namespace) -> SceneConfig:
-    cfg = load_yaml(SceneConfig, args.config) if args.config else SceneConfig()
-    return dataclasses.replace(cfg, target_shape=args.shape) if args.shape else cfg
+def _scene_keys(args: argparse.Namespace) -> dict:
+    """The task's scene keys: the --config YAML's, --shape laid over them."""
+    keys = read_yaml_mapping(args.config) if args.config else {}
+    return {**keys, "target_shape": args.shape} if args.shape else keys
 
 
 def cmd_scenes(args: argparse.Namespace) -> int:
     from rc_bullet.scenegen import generate_scenes
 
     manifest = generate_scenes(
-        args.n, args.seed, args.out, args.layout, _scene_config(args), previews=not args.no_preview
+        args.n, args.seed, args.out, args.task, _scene_keys(args), previews=not args.no_preview
     )
     summary = {
         "out": str(args.out),
-        "layout": args.layout,
+        "task": args.task,
         "seed": args.seed,
         "scenes": [s["name"] for s in manifest["scenes"]],
     }
     print(
         json.dumps(summary)
         if args.json
-        else f"wrote {len(manifest['scenes'])} {args.layout} scenes to {args.out}"
+        else f"wrote {len(manifest['scenes'])} {args.task} scenes to {args.out}"
     )
     return 0
 

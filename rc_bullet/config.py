@@ -14,7 +14,7 @@ from typing import Any
 from rc_bullet.assets import RobotDescription
 from rc_bullet.schema import LATER, ConfigError
 from rc_bullet.schema import positive as _positive
-from rc_bullet.vocab import Method, ObjectShape, TaskName
+from rc_bullet.vocab import Method, TaskName
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,91 +127,6 @@ class IKConfig:
             raise ConfigError("IKConfig.damping and IKConfig.restarts must be >= 0")
 
 
-Range = tuple[float, float]
-
-
-@dataclasses.dataclass(frozen=True)
-class SceneConfig:
-    """Sampling ranges of the procedural scenes, in the robot base frame (m, rad, kg/m^3).
-
-    The robot base sits on the table top (z = 0); +x points away from the robot. Positions are
-    nominal values plus a uniform jitter of +-the given amount.
-    """
-
-    # shelf: five walls, open towards the robot (-x), standing on the table
-    shelf_height: Range = (0.21, 0.30)
-    shelf_width: float = 0.30
-    shelf_depth: float = 0.20
-    shelf_wall: float = 0.01
-    # the shelf stands on a pedestal (the authors': 5-10 cm), so its floor has a front edge
-    shelf_elevation: Range = (0.05, 0.10)
-    shelf_xy: tuple[float, float] = (0.90, 0.20)
-    shelf_jitter: tuple[float, float] = (0.03, 0.03)
-    # the object to be shelved, on the table
-    box_size: tuple[float, float, float] = (0.12, 0.04, 0.16)
-    box_density: Range = (200.0, 300.0)
-    box_xy: tuple[float, float] = (0.74, -0.15)
-    box_jitter: tuple[float, float] = (0.03, 0.03)
-    target_shape: ObjectShape = "box"
-    can_radius: Range = (0.030, 0.035)
-    can_height: Range = (0.11, 0.13)
-    bottle_radius: Range = (0.030, 0.036)
-    bottle_height: Range = (0.16, 0.19)
-    # the paper's unseen bottle: the YCB mustard bottle's flattened body, (along the approach,
-    # across the jaws, height) = (9.5, 5.8, 19) cm, one size as the box is
-    mustard_size: tuple[float, float, float] = dataclasses.field(
-        default=(0.095, 0.058, 0.19), metadata=LATER
-    )
-    # clutter boxes standing on the shelf floor (cluttered-shelf): anywhere across the width
-    # (centre y, shelf frame), as the authors' scenes, which do not avoid the box's path
-    clutter_count: int = 2
-    clutter_thickness: float = 0.04
-    clutter_width: Range = (0.10, 0.12)
-    clutter_height: Range = (0.12, 0.14)
-    clutter_density: Range = (90.0, 110.0)  # the authors' 100 kg/m^3
-    clutter_y: Range = (-0.13, 0.13)
-    clutter_x: Range = (-0.02, 0.03)
-    # pick-place: two robosuite-sized bins and a bread-like box
-    bin_outer: tuple[float, float] = (0.39, 0.49)
-    bin_wall: float = 0.01
-    bin_wall_height: float = 0.12
-    source_bin_xy: tuple[float, float] = (0.55, -0.26)
-    target_bin_xy: tuple[float, float] = (0.55, 0.26)
-    # a square footprint: the jaws (6.8 cm open) close across either pair of sides
-    bread_size: tuple[float, float, float] = (0.06, 0.06, 0.06)
-    bread_density: Range = (120.0, 180.0)
-    # least clearance (m) between the bread's footprint and the source bin's inner walls
-    bread_margin: float = 0.005
-
-    RANGES: typing.ClassVar[tuple[str, ...]] = (
-        "shelf_height",
-        "shelf_elevation",
-        "box_density",
-        "can_radius",
-        "can_height",
-        "bottle_radius",
-        "bottle_height",
-        "clutter_width",
-        "clutter_height",
-        "clutter_density",
-        "clutter_y",
-        "clutter_x",
-        "bread_density",
-    )
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            vals = v if isinstance(v, tuple) else (v,)
-            # positions (…_xy, clutter_x/_y) may be negative; sizes, densities, counts may not
-            if not f.name.endswith(("_xy", "_x", "_y")) and any(
-                isinstance(x, (int, float)) and x < 0 for x in vals
-            ):
-                raise ConfigError(f"SceneConfig.{f.name} must not be negative, got {v}")
-            if f.name in self.RANGES and v[0] > v[1]:
-                raise ConfigError(f"SceneConfig.{f.name}: low {v[0]} > high {v[1]}")
-
-
 @dataclasses.dataclass(frozen=True)
 class DetectorConfig:
     """When the failure detector stops the robot.
@@ -274,6 +189,10 @@ class SkillConfig:
 class TaskConfig:
     """One task: its scenes, robot gains, skills, detector and observation noise.
 
+    ``scene`` are the task's scene parameters, checked by its ``Task.Scene`` dataclass (the
+    shelf tasks': :class:`~rc_bullet.tasks.shelf_scene.ShelfScene`; pick-place's:
+    :class:`~rc_bullet.tasks.pick_place.PickPlaceScene`; unknown keys are errors there).
+
     ``obs_noise_std`` (m, x/y/z) is the Gaussian noise on the observed target position
     (shelf tasks; the paper's 0 / 1 / 2 cm), resampled every ``noise_period`` control steps
     (20 = once a second at 20 Hz). ``obs_yaw_noise_std`` (rad) is the Gaussian noise on the
@@ -283,7 +202,7 @@ class TaskConfig:
     ``robot``: the arm (:class:`~rc_bullet.assets.RobotDescription`); None: the Assista.
     """
 
-    scene: SceneConfig = SceneConfig()
+    scene: dict[str, Any] = dataclasses.field(default_factory=dict)
     sim: SimConfig = SimConfig()
     impedance: ImpedanceConfig = ImpedanceConfig()
     gripper: GripperConfig = GripperConfig()

@@ -281,9 +281,10 @@ def with_target_object(task_name: str, cfg: TaskConfig, target_object: str) -> T
         raise ValueError(
             f"unknown object {target_object!r}; known objects: {', '.join(OBJECT_SHAPES)}"
         )
-    if TASK_CLASSES[task_name].layout not in ("shelf", "cluttered-shelf"):
+    scene_keys = {f.name for f in dataclasses.fields(TASK_CLASSES[task_name].Scene)}
+    if "target_shape" not in scene_keys:
         raise ValueError(f"--object applies to the shelf tasks, not {task_name!r}")
-    return dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, target_shape=shape))
+    return dataclasses.replace(cfg, scene={**cfg.scene, "target_shape": shape})
 
 
 def score_records(

@@ -19,21 +19,19 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 import trimesh
 
-from rc_bullet.config import SceneConfig
 from rc_bullet.schema import LATER, ConfigError, from_dict, to_dict
 from rc_bullet.types import Pose
 from rc_bullet.vocab import ObjectRole
 
 FORMAT_VERSION = 1
-# the layouts sample_scene draws; a task of its own may build scenes of another layout name
+# the kind of scene a task builds (a task's ``layout``: the built-in tasks' names)
 Layout = str
-LAYOUTS: tuple[str, ...] = ("shelf", "cluttered-shelf", "pick-place")
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
 
@@ -294,7 +292,7 @@ class SceneSpec:
         if not isinstance(data["name"], str) or not (isinstance(layout, str) and layout):
             raise SceneError(
                 f"scene spec: name and layout must be strings (a layout like "
-                f"{list(LAYOUTS)}), got {data['name']!r}, {layout!r}"
+                f"'shelf'), got {data['name']!r}, {layout!r}"
             )
         if not isinstance(data["fixtures"], list) or not isinstance(data["objects"], list):
             raise SceneError("scene spec: fixtures and objects must be lists")
@@ -458,130 +456,78 @@ def validate(spec: SceneSpec, tol: float = 1e-4) -> None:
 # Sampling
 
 
-def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+def uniform(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    """A draw from U(lo, hi), rounded to 10 um (so specs print and compare cleanly)."""
     return round(float(rng.uniform(*lo_hi)), 5)
 
 
-def _jitter(rng: np.random.Generator, xy: tuple[float, float], j: tuple[float, float]):
+def jitter(
+    rng: np.random.Generator, xy: tuple[float, float], j: tuple[float, float]
+) -> tuple[float, float]:
+    """``xy`` plus a uniform jitter of +-``j`` per axis, rounded as :func:`uniform`."""
     return (
         round(xy[0] + float(rng.uniform(-j[0], j[0])), 5),
         round(xy[1] + float(rng.uniform(-j[1], j[1])), 5),
     )
 
 
-def sample_scene(
-    rng: np.random.Generator,
-    layout: Layout = "shelf",
-    cfg: SceneConfig | None = None,
-    name: str = "scene",
-) -> SceneSpec:
-    """Draw a valid scene of ``layout`` from ``rng``; the same generator state, the same spec."""
-    if layout not in LAYOUTS:
-        raise SceneError(f"unknown layout {layout!r}; choose one of {list(LAYOUTS)}")
-    cfg = cfg or SceneConfig()
-    table = Table()
-    if layout == "pick-place":
-        fixtures, objects = _sample_pick_place(rng, cfg)
-    else:
-        fixtures, objects = _sample_shelf(rng, cfg, clutter=layout == "cluttered-shelf")
-    spec = SceneSpec(name=name, layout=layout, table=table, fixtures=fixtures, objects=objects)
-    validate(spec)
-    return spec
+def check_scene_values(cfg: Any, ranges: tuple[str, ...]) -> None:
+    """A task's scene parameters: sizes, densities and counts not negative (positions, the
+    fields ending in ``_xy``, ``_x`` or ``_y``, may be), each of ``ranges`` low <= high."""
+    for f in fields(cfg):
+        v = getattr(cfg, f.name)
+        vals = v if isinstance(v, tuple) else (v,)
+        if not f.name.endswith(("_xy", "_x", "_y")) and any(
+            isinstance(x, (int, float)) and x < 0 for x in vals
+        ):
+            raise ConfigError(f"{type(cfg).__name__}.{f.name} must not be negative, got {v}")
+        if f.name in ranges and v[0] > v[1]:
+            raise ConfigError(f"{type(cfg).__name__}.{f.name}: low {v[0]} > high {v[1]}")
 
 
-def _sample_shelf(rng: np.random.Generator, cfg: SceneConfig, clutter: bool):
-    shelf = Shelf(
-        name="shelf",
-        position=_jitter(rng, cfg.shelf_xy, cfg.shelf_jitter),
-        interior=(cfg.shelf_depth, cfg.shelf_width, _u(rng, cfg.shelf_height)),
-        wall=cfg.shelf_wall,
-        elevation=round(_u(rng, cfg.shelf_elevation), 5),
-    )
-    bx, by = _jitter(rng, cfg.box_xy, cfg.box_jitter)
-    target: SceneObject
-    if cfg.target_shape == "box":
-        size = cfg.box_size
-        target = BoxObject("box", size, (bx, by, size[2] / 2), 0.0, _u(rng, cfg.box_density))
-    elif cfg.target_shape == "can":
-        r, h = _u(rng, cfg.can_radius), _u(rng, cfg.can_height)
-        target = CylinderObject("can", r, h, (bx, by, h / 2), 0.0, _u(rng, (250.0, 350.0)))
-    elif cfg.target_shape == "mustard":
-        d, w, h = cfg.mustard_size
-        if d < w:
-            raise SceneError(f"SceneConfig.mustard_size: depth {d} m < width {w} m across the jaws")
-        r = w / 2
-        target = BottleObject("mustard", r, h, round(0.4 * r, 5), (bx, by, h / 2), flat=d - w)
-    else:
-        r, h = _u(rng, cfg.bottle_radius), _u(rng, cfg.bottle_height)
-        target = BottleObject("bottle", r, h, round(0.4 * r, 5), (bx, by, h / 2))
-    objects: list[SceneObject] = [target]
-    if clutter:
-        floor_z = shelf.elevation + shelf.wall
-        c, s = math.cos(shelf.yaw), math.sin(shelf.yaw)
-        gap = cfg.clutter_thickness + 0.01
-        for _ in range(1000):  # uniform across the width, the boxes clear of each other
-            across = [_u(rng, cfg.clutter_y) for _ in range(cfg.clutter_count)]
-            if all(abs(a - b) >= gap for i, a in enumerate(across) for b in across[:i]):
-                break
-        else:
-            raise SceneError(f"no room for {cfg.clutter_count} clutter boxes in {cfg.clutter_y}")
-        for k, ly in enumerate(across):
-            w, h = _u(rng, cfg.clutter_width), _u(rng, cfg.clutter_height)
-            lx = _u(rng, cfg.clutter_x)
-            x = shelf.position[0] + c * lx - s * ly
-            y = shelf.position[1] + s * lx + c * ly
-            objects.append(
-                BoxObject(
-                    f"clutter{k}",
-                    (w, cfg.clutter_thickness, h),
-                    (round(x, 5), round(y, 5), round(floor_z + h / 2, 5)),
-                    shelf.yaw,
-                    _u(rng, cfg.clutter_density),
-                    role="clutter",
-                    rgba=(0.25, 0.55, 0.30, 1.0),
-                )
-            )
-    return (shelf,), tuple(objects)
+# 0.1.0's one flat scene schema, at its defaults, as every dataset, cache and run of 0.1.0
+# records it; each task's scene parameters accept the other tasks' keys at these values
+SCENE_0_1_0: dict[str, Any] = {
+    "shelf_height": [0.21, 0.30],
+    "shelf_width": 0.30,
+    "shelf_depth": 0.20,
+    "shelf_wall": 0.01,
+    "shelf_elevation": [0.05, 0.10],
+    "shelf_xy": [0.90, 0.20],
+    "shelf_jitter": [0.03, 0.03],
+    "box_size": [0.12, 0.04, 0.16],
+    "box_density": [200.0, 300.0],
+    "box_xy": [0.74, -0.15],
+    "box_jitter": [0.03, 0.03],
+    "target_shape": "box",
+    "can_radius": [0.030, 0.035],
+    "can_height": [0.11, 0.13],
+    "bottle_radius": [0.030, 0.036],
+    "bottle_height": [0.16, 0.19],
+    "mustard_size": [0.095, 0.058, 0.19],
+    "clutter_count": 2,
+    "clutter_thickness": 0.04,
+    "clutter_width": [0.10, 0.12],
+    "clutter_height": [0.12, 0.14],
+    "clutter_density": [90.0, 110.0],
+    "clutter_y": [-0.13, 0.13],
+    "clutter_x": [-0.02, 0.03],
+    "bin_outer": [0.39, 0.49],
+    "bin_wall": 0.01,
+    "bin_wall_height": 0.12,
+    "source_bin_xy": [0.55, -0.26],
+    "target_bin_xy": [0.55, 0.26],
+    "bread_size": [0.06, 0.06, 0.06],
+    "bread_density": [120.0, 180.0],
+    "bread_margin": 0.005,
+}
 
 
-def _sample_pick_place(rng: np.random.Generator, cfg: SceneConfig):
-    inner = (cfg.bin_outer[0] - 2 * cfg.bin_wall, cfg.bin_outer[1] - 2 * cfg.bin_wall)
-    source = Bin("source_bin", cfg.source_bin_xy, inner, cfg.bin_wall_height, cfg.bin_wall)
-    target = Bin(
-        "target_bin",
-        cfg.target_bin_xy,
-        inner,
-        cfg.bin_wall_height,
-        cfg.bin_wall,
-        rgba=(0.40, 0.65, 0.45, 1.0),
-    )
-    m, size = cfg.bread_margin, cfg.bread_size
-    half = (inner[0] / 2 - m, inner[1] / 2 - m)
-    if min(half) <= max(size[:2]) / 2:
-        raise SceneError(f"bread_margin {m} leaves no room in a bin of inner size {inner}")
-    # uniform over the poses whose footprint keeps the margin to every wall (rejection)
-    for _ in range(1000):
-        yaw = float(rng.uniform(-np.pi, np.pi))
-        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
-        ex = (c * size[0] + s * size[1]) / 2  # half extents of the rotated footprint
-        ey = (s * size[0] + c * size[1]) / 2
-        dx = float(rng.uniform(-half[0], half[0]))
-        dy = float(rng.uniform(-half[1], half[1]))
-        if abs(dx) + ex <= half[0] and abs(dy) + ey <= half[1]:
-            break
-    else:  # pragma: no cover - needs an absurd margin, rejected above
-        raise SceneError("could not place the bread in its bin")
-    x, y = cfg.source_bin_xy[0] + dx, cfg.source_bin_xy[1] + dy
-    size = cfg.bread_size
-    bread = BoxObject(
-        "bread",
-        size,
-        (round(x, 5), round(y, 5), round(cfg.bin_wall + size[2] / 2, 5)),
-        round(yaw, 5),
-        _u(rng, cfg.bread_density),
-        rgba=(0.80, 0.60, 0.30, 1.0),
-    )
-    return (source, target), (bread,)
+def other_scene_keys(cls: type) -> dict[str, Any]:
+    """The keys of :data:`SCENE_0_1_0` that the scene parameters ``cls`` do not have, at their
+    0.1.0 defaults: ``cls.REMOVED`` (:mod:`rc_bullet.schema`)."""
+    own = {f.name for f in fields(cls)}
+    return {k: v for k, v in SCENE_0_1_0.items() if k not in own}
 
 
 def body_pose(spec: SceneSpec, name: str) -> Pose:

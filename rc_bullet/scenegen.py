@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from rc_bullet.config import SceneConfig, SimConfig
+from rc_bullet.config import SimConfig, TaskConfig
 from rc_bullet.files import assembled_dir
-from rc_bullet.scene import LAYOUTS, Layout, SceneError, SceneSpec, sample_scene
+from rc_bullet.scene import SceneError, SceneSpec
 from rc_bullet.sim import World
 from rc_bullet.types import Camera
 from rc_bullet.urdfgen import write_urdfs
@@ -41,11 +41,12 @@ def generate_scenes(
     n: int,
     seed: int,
     out: str | Path,
-    layout: Layout = "shelf",
-    cfg: SceneConfig | None = None,
+    task: str = "shelf",
+    scene: dict[str, Any] | None = None,
     previews: bool = True,
 ) -> dict[str, Any]:
-    """Write ``n`` scenes into the new directory ``out``; returns the manifest.
+    """Write ``n`` scenes of ``task`` (its scene parameters with ``scene`` laid over them)
+    into the new directory ``out``; returns the manifest.
 
     Layout of ``out``: ``manifest.json``, and per scene ``scene_XXX/`` (one URDF per body, mesh
     files) and ``scene_XXX.png``. The directory appears whole or not at all: it is assembled
@@ -53,8 +54,9 @@ def generate_scenes(
     """
     if n < 1:
         raise SceneError(f"--n must be >= 1, got {n}")
-    if layout not in LAYOUTS:
-        raise SceneError(f"unknown layout {layout!r}; choose one of {list(LAYOUTS)}")
+    from rc_bullet.tasks import make_task
+
+    sampler = make_task(task, TaskConfig(scene=scene or {}))  # checks the task and the keys
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} already exists; choose a new output directory")
@@ -62,7 +64,7 @@ def generate_scenes(
         scenes = []
         for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
             name = f"scene_{i:03d}"
-            spec = sample_scene(np.random.default_rng(child), layout, cfg, name=name)
+            spec = sampler.sample_scene(np.random.default_rng(child), name)
             write_urdfs(spec, tmp / name)
             entry: dict[str, Any] = {"name": name, "dir": name, "spec": spec.to_dict()}
             if previews:
@@ -72,7 +74,8 @@ def generate_scenes(
         manifest = {
             "format_version": MANIFEST_FORMAT,
             "seed": seed,
-            "layout": layout,
+            "layout": sampler.layout,
+            "task": task,
             "count": n,
             "scenes": scenes,
         }

@@ -114,9 +114,9 @@ def _drop_removed(cls: type, data: dict[str, Any], where: str) -> dict[str, Any]
     for k in gone:
         if data[k] != removed[k]:
             raise ConfigError(
-                f"{where}.{k} was removed in rc_bullet {REMOVED_IN} (it served trials only; "
-                f"CHANGELOG.md, {REMOVED_IN}, Removed): only its built-in value "
-                f"{removed[k]!r} is accepted, got {data[k]!r}"
+                f"{where}.{k} was removed in rc_bullet {REMOVED_IN} (CHANGELOG.md, "
+                f"{REMOVED_IN}): it loads only at the value now built in, {removed[k]!r}, "
+                f"got {data[k]!r}"
             )
     return {k: v for k, v in data.items() if k not in gone} if gone else data
 

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from rc_bullet.scene import SceneSpec, sample_scene
+from rc_bullet.scene import SceneSpec
+from rc_bullet.tasks import sample_scene
 
 
 @pytest.fixture(scope="session")

@@ -2,8 +2,9 @@ import math
 
 import pytest
 
-from rc_bullet.config import ImpedanceConfig, LazyConfig, SceneConfig, SimConfig, TaskConfig
+from rc_bullet.config import ImpedanceConfig, LazyConfig, SimConfig, TaskConfig
 from rc_bullet.schema import ConfigError, from_dict, load_yaml, to_dict, with_overrides
+from rc_bullet.tasks.shelf_scene import ClutteredShelfScene
 
 
 def test_unknown_key_is_an_error_naming_it():
@@ -36,21 +37,21 @@ def test_control_step_must_be_whole_physics_steps():
 def test_yaml_round_trip_with_overrides(tmp_path):
     path = tmp_path / "scene.yaml"
     path.write_text("shelf_height: [0.22, 0.25]\ntarget_shape: can\n")
-    cfg = load_yaml(SceneConfig, path, {"clutter_count": 1})
+    cfg = load_yaml(ClutteredShelfScene, path, {"clutter_count": 1})
     assert cfg.shelf_height == (0.22, 0.25) and cfg.target_shape == "can"
     assert cfg.clutter_count == 1
-    assert from_dict(SceneConfig, to_dict(cfg)) == cfg
+    assert from_dict(ClutteredShelfScene, to_dict(cfg)) == cfg
 
 
 def test_yaml_errors_name_the_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("target_shape: sphere\n")
     with pytest.raises(ConfigError, match="sphere"):
-        load_yaml(SceneConfig, bad)
+        load_yaml(ClutteredShelfScene, bad)
     with pytest.raises(ConfigError, match="not found"):
-        load_yaml(SceneConfig, tmp_path / "missing.yaml")
+        load_yaml(ClutteredShelfScene, tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match=r"low 0\.3 > high 0\.2"):
-        SceneConfig(shelf_height=(0.3, 0.2))
+        ClutteredShelfScene(shelf_height=(0.3, 0.2))
 
 
 def test_overrides_lay_nested_keys_over_a_config():

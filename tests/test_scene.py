@@ -9,30 +9,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rc_bullet.config import SceneConfig
 from rc_bullet.control import ArmController
-from rc_bullet.scene import (
-    LAYOUTS,
-    BoxObject,
-    SceneError,
-    SceneSpec,
-    Shelf,
-    sample_scene,
-    validate,
-)
+from rc_bullet.scene import BoxObject, SceneError, SceneSpec, Shelf, validate
 from rc_bullet.scenegen import generate_scenes, load_manifest
+from rc_bullet.schema import ConfigError
 from rc_bullet.sim import World
+from rc_bullet.tasks import sample_scene
 from rc_bullet.urdfgen import write_urdfs
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = [(layout, "box") for layout in LAYOUTS] + [
+CASES = [(task, "box") for task in ("shelf", "cluttered-shelf", "pick-place")] + [
     ("shelf", s) for s in ("can", "bottle", "mustard")
 ]
 
 
 @pytest.mark.parametrize("layout, shape", CASES)
 def test_sampled_scenes_round_trip_and_build(layout, shape):
-    spec = sample_scene(np.random.default_rng(3), layout, SceneConfig(target_shape=shape))
+    keys = {"target_shape": shape} if layout != "pick-place" else {}
+    spec = sample_scene(np.random.default_rng(3), layout, keys)
     assert SceneSpec.from_json(spec.to_json()) == spec
     with World(spec) as world:
         assert world.body_names == ["assista", *spec.body_names()]
@@ -63,7 +57,7 @@ def test_shelf_geometry_is_five_walls_open_towards_the_robot(shelf_scene):
 
 
 def test_same_scene_same_urdf_bytes(tmp_path):
-    spec = sample_scene(np.random.default_rng(2), "shelf", SceneConfig(target_shape="bottle"))
+    spec = sample_scene(np.random.default_rng(2), "shelf", {"target_shape": "bottle"})
     a = write_urdfs(spec, tmp_path / "a")
     b = write_urdfs(spec, tmp_path / "b")
     assert a.keys() == b.keys()
@@ -72,7 +66,7 @@ def test_same_scene_same_urdf_bytes(tmp_path):
 
 
 def test_the_mustard_bottle_is_ycbs_flattened_body_and_the_round_bottle_unchanged():
-    spec = sample_scene(np.random.default_rng(2), "shelf", SceneConfig(target_shape="mustard"))
+    spec = sample_scene(np.random.default_rng(2), "shelf", {"target_shape": "mustard"})
     (mustard,) = spec.objects
     assert mustard.name == "mustard" and mustard.size == pytest.approx((0.095, 0.058, 0.19))
     body = mustard.hulls()[0]
@@ -84,15 +78,15 @@ def test_the_mustard_bottle_is_ycbs_flattened_body_and_the_round_bottle_unchange
     side = body.vertices[np.isclose(body.vertices[:, 1], 0.029)]
     assert np.ptp(side[:, 0]) == pytest.approx(0.037)
     # a round bottle's scene is the one of before: no new key in its JSON, the same draws
-    round_ = sample_scene(np.random.default_rng(2), "shelf", SceneConfig(target_shape="bottle"))
+    round_ = sample_scene(np.random.default_rng(2), "shelf", {"target_shape": "bottle"})
     assert round_.objects[0].flat == 0.0 and '"flat"' not in round_.to_json()
     with pytest.raises(SceneError, match="flat must be >= 0"):
         validate(_with_object(spec, flat=-0.01))
-    with pytest.raises(SceneError, match=r"mustard_size: depth 0\.05 m < width 0\.058 m"):
+    with pytest.raises(ConfigError, match=r"mustard_size: depth 0\.05 m < width 0\.058 m"):
         sample_scene(
             np.random.default_rng(2),
             "shelf",
-            SceneConfig(target_shape="mustard", mustard_size=(0.05, 0.058, 0.19)),
+            {"target_shape": "mustard", "mustard_size": [0.05, 0.058, 0.19]},
         )
 
 
@@ -141,9 +135,16 @@ def test_malformed_specs_are_rejected_with_the_field_named(shelf_scene):
         SceneSpec.from_json("{")
 
 
-def test_unknown_layout_is_an_error():
-    with pytest.raises(SceneError, match="unknown layout"):
+def test_unknown_task_and_scene_keys_are_errors():
+    with pytest.raises(ValueError, match="unknown task 'kitchen'"):
         sample_scene(np.random.default_rng(0), "kitchen")
+    unknown = r"TaskConfig\.scene \(pick-place\): unknown key\(s\) \['bred_size'\]"
+    with pytest.raises(ConfigError, match=unknown):
+        sample_scene(np.random.default_rng(0), "pick-place", {"bred_size": [0.1, 0.1, 0.1]})
+    # 0.1.0 wrote every task's scene keys: another task's key loads at its 0.1.0 default
+    sample_scene(np.random.default_rng(0), "pick-place", {"shelf_width": 0.30})
+    with pytest.raises(ConfigError, match=r"shelf_width was removed in rc_bullet 0\.2\.0"):
+        sample_scene(np.random.default_rng(0), "pick-place", {"shelf_width": 0.40})
 
 
 def test_box_of_the_paper_is_the_default(shelf_scene):

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rc_bullet.config import SceneConfig, TaskConfig
+from rc_bullet.config import TaskConfig
 from rc_bullet.episodes import episode_rng
 from rc_bullet.registration import task_names
 from rc_bullet.schema import ConfigError
@@ -17,9 +17,15 @@ from rc_bullet.types import Pose, norm, quat_to_matrix
 
 NOISE_FREE = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
 # unperturbed: no observation noise, and clutter standing clear of the box's path
-UNPERTURBED = TaskConfig(
-    scene=SceneConfig(clutter_y=(0.075, 0.13)), obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0
-)
+UNPERTURBED = TaskConfig(obs_noise_std=(0.0, 0.0, 0.0), obs_yaw_noise_std=0.0)
+
+
+def unperturbed(name: str) -> TaskConfig:
+    """``name``'s config with its perturbations removed (the clutter clear of the path)."""
+    cfg = UNPERTURBED
+    if name == "cluttered-shelf":
+        cfg = dataclasses.replace(cfg, scene={"clutter_y": (0.075, 0.13)})
+    return TASK_CLASSES[name].unperturbed(cfg)
 
 
 @pytest.mark.parametrize("name", task_names())
@@ -39,7 +45,7 @@ def test_reset_is_deterministic_per_seed(name):
 @pytest.mark.parametrize("name", task_names())
 def test_each_skill_reaches_its_subgoal_unperturbed(name):
     # seed 1: a start away from the bin walls (pick-place); no observation noise anywhere
-    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
+    with make_task(name, unperturbed(name)) as task:
         task.reset(episode_rng(1, 0))
         for skill in task.plan():
             out = run_skill(task, skill)
@@ -49,7 +55,7 @@ def test_each_skill_reaches_its_subgoal_unperturbed(name):
 
 
 def test_shelf_goal_needs_the_hand_withdrawn():
-    with make_task("shelf", TASK_CLASSES["shelf"].unperturbed(UNPERTURBED)) as task:
+    with make_task("shelf", unperturbed("shelf")) as task:
         task.reset(episode_rng(1, 0))
         assert run_plan(task).success
         away = float(
@@ -66,7 +72,7 @@ def test_shelf_goal_needs_the_hand_withdrawn():
 
 @pytest.mark.parametrize("name", task_names())
 def test_plan_suffixes_run_from_any_state(name):
-    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
+    with make_task(name, unperturbed(name)) as task:
         task.reset(episode_rng(1, 0))
         first = run_skill(task, task.plan()[0])
         assert first.status == "done"
@@ -147,7 +153,7 @@ def test_detector_reports_a_turn_in_the_hand_alone_only_when_asked(name, slip_al
 
 @pytest.mark.parametrize("name", task_names())
 def test_clean_run_raises_no_failure(name):
-    with make_task(name, TASK_CLASSES[name].unperturbed(UNPERTURBED)) as task:
+    with make_task(name, unperturbed(name)) as task:
         task.reset(episode_rng(1, 0))
         result = run_plan(task)
         assert result.success and result.failure is None
@@ -461,7 +467,7 @@ def test_shelf_observes_relative_to_the_plan_and_the_cluttered_shelf_does_not():
 def test_shelf_relative_observation_is_the_full_one_less_the_plan(shape):
     # the same layout; the TCP, opening and target less the nominal model's place TCP, held
     # half-width and place target for the object in the scene
-    scene = dataclasses.replace(TaskConfig().scene, target_shape=shape)
+    scene = {"target_shape": shape}
     with make_task("shelf", TaskConfig(scene=scene)) as task:
         obs = task.reset(episode_rng(0, 3))
         full = _world_frame(task)
@@ -485,7 +491,7 @@ def _field_start(task, name: str) -> int:
 def test_shelf_opening_band_reads_held_as_zero_and_open_beyond(shape):
     # a 3 mm dead band: a held object of any model width reads exactly 0; the open hand on
     # the 4 cm box reads its 14 mm of slack less the band
-    scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
+    scene = {"target_shape": shape}
     cfg = dataclasses.replace(NOISE_FREE, scene=scene)
     with make_task("shelf", cfg) as task:
         at = _field_start(task, "opening_over_hold")
@@ -503,7 +509,7 @@ def test_shelf_opening_band_reads_held_as_zero_and_open_beyond(shape):
 def test_a_held_flat_sided_object_meets_each_pad_at_several_points(shape):
     # the mustard bottle's flat sides meet the pads as the box's faces do, in a patch that
     # resists turning about the jaw axis (a round can meets a pad at one or two points)
-    scene = dataclasses.replace(NOISE_FREE.scene, target_shape=shape)
+    scene = {"target_shape": shape}
     with make_task("shelf", dataclasses.replace(NOISE_FREE, scene=scene)) as task:
         task.reset(episode_rng(0, 3))
         assert run_skill(task, task.plan()[0]).status != "failed"

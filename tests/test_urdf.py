@@ -10,8 +10,8 @@ import yourdfpy
 
 from rc_bullet.assets import assista
 from rc_bullet.robot import ArmModel
-from rc_bullet.scene import sample_scene
 from rc_bullet.sim import World
+from rc_bullet.tasks import sample_scene
 
 DESC = assista()
 HOME = np.array(DESC.home)

@@ -23,9 +23,9 @@ import numpy as np
 
 from rc_bullet.control import ArmController
 from rc_bullet.robot import ArmModel
-from rc_bullet.scene import sample_scene
 from rc_bullet.sim import World, physics_state
 from rc_bullet.snapshot import max_state_difference
+from rc_bullet.tasks import sample_scene
 from rc_bullet.types import Pose
 
 

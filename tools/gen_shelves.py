@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Randomize scenes: ``tools/gen_shelves.py --n N --seed S --out DIR [--layout L]``.
+"""Randomize scenes: ``tools/gen_shelves.py --n N --seed S --out DIR [--task T]``.
 
 Writes N scenes (one URDF per body, a JSON manifest of their specs) and a headless preview PNG
 of each into the new directory DIR. The same seed gives byte-identical files. Same as

@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Iterator, Mapping
+from typing import Any
+
+import numpy as np
 
 from rc_bullet.config import TaskConfig
 from rc_bullet.registration import task_entry, task_names
+from rc_bullet.scene import SceneSpec
 from rc_bullet.tasks.base import Task
 from rc_bullet.tasks.pick_place import PickPlaceTask
 from rc_bullet.tasks.shelf import ClutteredShelfTask, ShelfTask
@@ -75,6 +79,17 @@ def make_task(name: str, cfg: TaskConfig | None = None, max_worlds: int = 1) -> 
     return TASK_CLASSES[name](cfg, max_worlds)
 
 
+def sample_scene(
+    rng: np.random.Generator,
+    task: str = "shelf",
+    scene: dict[str, Any] | None = None,
+    name: str = "scene",
+) -> SceneSpec:
+    """A scene of ``task`` drawn from ``rng``, with ``scene`` laid over the task's scene
+    parameters (``TaskConfig.scene``); nothing is simulated."""
+    return make_task(task, TaskConfig(scene=scene or {})).sample_scene(rng, name)
+
+
 __all__ = [
     "TASK_CLASSES",
     "ClutteredShelfTask",
@@ -84,4 +99,5 @@ __all__ = [
     "TaskVersionError",
     "check_task_version",
     "make_task",
+    "sample_scene",
 ]

@@ -22,7 +22,7 @@ from rc_bullet.config import TaskConfig
 from rc_bullet.control import ArmController
 from rc_bullet.detect import FailureDetector
 from rc_bullet.robot import ArmModel
-from rc_bullet.scene import Layout, SceneSpec, sample_scene
+from rc_bullet.scene import Layout, SceneSpec, other_scene_keys
 from rc_bullet.schema import ConfigError, from_dict, to_dict
 from rc_bullet.sim import World
 from rc_bullet.skills import Skill
@@ -31,6 +31,16 @@ from rc_bullet.types import Camera, FailureEvent, Pose
 from rc_bullet.vocab import FailureType
 
 ObsField = tuple[str, int, str]  # name, size, unit
+
+
+@dataclasses.dataclass(frozen=True)
+class NoScene:
+    """The scene parameters of a task that takes none in ``TaskConfig.scene``."""
+
+    REMOVED: ClassVar[dict[str, Any]] = {}
+
+
+NoScene.REMOVED = other_scene_keys(NoScene)
 
 
 @dataclass
@@ -65,6 +75,9 @@ class Task:
     # the task's own parameters (TaskConfig.params), a frozen dataclass whose defaults are
     # the task's; None: it takes none
     Params: ClassVar[type | None] = None
+    # the task's scene parameters (TaskConfig.scene), a frozen dataclass, read by
+    # sample_scene (as ``self.scene_cfg``)
+    Scene: ClassVar[type] = NoScene
     # the view of pictures and videos (rc-bullet render, env.render())
     camera: ClassVar[Camera] = Camera(target=(0.6, 0.0, 0.1), distance=1.3, yaw=-110.0, pitch=-30.0)
 
@@ -73,6 +86,7 @@ class Task:
         self.params: Any = (
             None if self.Params is None else from_dict(self.Params, self.cfg.params, "params")
         )
+        self.scene_cfg: Any = from_dict(self.Scene, self.cfg.scene, "scene")
         det = self.cfg.detector
         assert det.force_threshold is not None
         self.force_threshold = float(det.force_threshold)  # N, the detector's collision level
@@ -112,9 +126,11 @@ class Task:
             params: dict[str, Any] = {}
         else:
             params = to_dict(from_dict(cls.Params, cfg.params, f"TaskConfig.params ({cls.name})"))
+        scene = to_dict(from_dict(cls.Scene, cfg.scene, f"TaskConfig.scene ({cls.name})"))
         return dataclasses.replace(
-            cfg, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw, params=params
-        )
+            cfg, scene=scene, detector=det, obs_noise_std=noise, obs_yaw_noise_std=yaw,
+            params=params,
+        )  # fmt: skip
 
     @classmethod
     def unperturbed(cls, cfg: TaskConfig) -> TaskConfig:
@@ -179,8 +195,11 @@ class Task:
     def scene(self) -> SceneSpec:
         return self.world.scene
 
-    def sample_scene(self, rng: np.random.Generator) -> SceneSpec:
-        return sample_scene(rng, self.layout, self.cfg.scene, name=self.name)
+    def sample_scene(self, rng: np.random.Generator, name: str | None = None) -> SceneSpec:
+        """A valid scene of this task drawn from ``rng`` (and from ``self.scene_cfg``, the
+        task's scene parameters), named ``name`` (default: the task's name); the same
+        generator state, the same spec."""
+        raise NotImplementedError(f"task {self.name!r} does not sample scenes")
 
     def reset(self, rng: np.random.Generator, scene: SceneSpec | None = None) -> np.ndarray:
         """Start a fresh episode: a scene drawn from ``rng`` (or ``scene``), robot at home.

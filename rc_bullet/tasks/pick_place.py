@@ -13,11 +13,23 @@ so the fingers meet the bin from another side: the paper's learned recovery.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any, ClassVar
 
 import numpy as np
 
-from rc_bullet.scene import Bin
+from rc_bullet.scene import (
+    Bin,
+    BoxObject,
+    SceneError,
+    SceneSpec,
+    Table,
+    check_scene_values,
+    other_scene_keys,
+    uniform,
+    validate,
+)
 from rc_bullet.skills import Grip, Move, Phase, Skill
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
 from rc_bullet.types import Camera, Pose, norm
@@ -27,6 +39,81 @@ SAFE_Z = 0.20  # m: TCP height for carrying (the bread clears the bin walls)
 PLACE_CLEARANCE = 0.02  # m: bread bottom above the target bin floor at release
 APPROACH_SPEED = 0.2  # m/s: reaching in to grasp, lowering to place
 GOAL_CLEARANCE = 0.04  # m: TCP to bread centre for the goal to count
+
+
+@dataclasses.dataclass(frozen=True)
+class PickPlaceScene:
+    """Pick-place's scene (``TaskConfig.scene``; m, kg/m^3, robot base frame): two
+    robosuite-sized bins (``bin_outer`` footprint, ``bin_wall`` thick, ``bin_wall_height``
+    high) at ``source_bin_xy`` and ``target_bin_xy``, and the bread (``bread_size``, a square
+    footprint the jaws close across either way, ``bread_density``) anywhere in the source bin
+    at a random yaw, at least ``bread_margin`` from its inner walls."""
+
+    bin_outer: tuple[float, float] = (0.39, 0.49)
+    bin_wall: float = 0.01
+    bin_wall_height: float = 0.12
+    source_bin_xy: tuple[float, float] = (0.55, -0.26)
+    target_bin_xy: tuple[float, float] = (0.55, 0.26)
+    bread_size: tuple[float, float, float] = (0.06, 0.06, 0.06)
+    bread_density: tuple[float, float] = (120.0, 180.0)
+    bread_margin: float = 0.005
+
+    REMOVED: ClassVar[dict[str, Any]]  # set below: the other tasks' 0.1.0 keys
+
+    def __post_init__(self) -> None:
+        check_scene_values(self, ("bread_density",))
+        inner = (self.bin_outer[0] - 2 * self.bin_wall, self.bin_outer[1] - 2 * self.bin_wall)
+        half = (inner[0] / 2 - self.bread_margin, inner[1] / 2 - self.bread_margin)
+        if min(half) <= max(self.bread_size[:2]) / 2:
+            raise SceneError(
+                f"bread_margin {self.bread_margin} leaves no room in a bin of inner size {inner}"
+            )
+
+
+PickPlaceScene.REMOVED = other_scene_keys(PickPlaceScene)
+
+
+def sample_pick_place_scene(
+    rng: np.random.Generator, cfg: PickPlaceScene, layout: str, name: str
+) -> SceneSpec:
+    """Draw a valid pick-place scene: the bread uniform over the poses whose footprint keeps
+    the margin to every wall of the source bin."""
+    inner = (cfg.bin_outer[0] - 2 * cfg.bin_wall, cfg.bin_outer[1] - 2 * cfg.bin_wall)
+    source = Bin("source_bin", cfg.source_bin_xy, inner, cfg.bin_wall_height, cfg.bin_wall)
+    target = Bin(
+        "target_bin",
+        cfg.target_bin_xy,
+        inner,
+        cfg.bin_wall_height,
+        cfg.bin_wall,
+        rgba=(0.40, 0.65, 0.45, 1.0),
+    )
+    m, size = cfg.bread_margin, cfg.bread_size
+    half = (inner[0] / 2 - m, inner[1] / 2 - m)
+    for _ in range(1000):  # rejection
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+        ex = (c * size[0] + s * size[1]) / 2  # half extents of the rotated footprint
+        ey = (s * size[0] + c * size[1]) / 2
+        dx = float(rng.uniform(-half[0], half[0]))
+        dy = float(rng.uniform(-half[1], half[1]))
+        if abs(dx) + ex <= half[0] and abs(dy) + ey <= half[1]:
+            break
+    else:  # pragma: no cover - needs an absurd margin, rejected by PickPlaceScene
+        raise SceneError("could not place the bread in its bin")
+    x, y = cfg.source_bin_xy[0] + dx, cfg.source_bin_xy[1] + dy
+    bread = BoxObject(
+        "bread",
+        size,
+        (round(x, 5), round(y, 5), round(cfg.bin_wall + size[2] / 2, 5)),
+        round(yaw, 5),
+        uniform(rng, cfg.bread_density),
+        rgba=(0.80, 0.60, 0.30, 1.0),
+    )
+    spec = SceneSpec(name=name, layout=layout, table=Table(), fixtures=(source, target),
+                     objects=(bread,))  # fmt: skip
+    validate(spec)
+    return spec
 
 
 def top_down(yaw: float) -> np.ndarray:
@@ -116,6 +203,10 @@ class PickPlaceTask(Task):
     # TCP at (0.55, 0, 0.22), pointing down, yaw 0: between the bins, a short reach to either
     start_q = (0.0, 0.22686, 1.71992, 0.0, 1.22404, 0.0)
     camera = Camera(target=(0.5, 0.0, 0.1), distance=1.3, yaw=-70.0, pitch=-35.0)
+    Scene = PickPlaceScene
+
+    def sample_scene(self, rng: np.random.Generator, name: str | None = None) -> SceneSpec:
+        return sample_pick_place_scene(rng, self.scene_cfg, self.layout, name or self.name)
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:

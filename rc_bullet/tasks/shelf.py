@@ -38,9 +38,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from rc_bullet.scene import Shelf
+from rc_bullet.scene import SceneSpec, Shelf
 from rc_bullet.skills import Grip, Move, MoveBy, Phase, Skill, keep_orientation
 from rc_bullet.tasks.base import ROBOT_FIELDS, ObsField, Task
+from rc_bullet.tasks.shelf_scene import ClutteredShelfScene, ShelfScene, sample_shelf_scene
 from rc_bullet.types import Camera, norm
 
 # TCP along +x, fingers along world y: the side grasp of the start posture
@@ -218,6 +219,7 @@ class ShelfTask(Task):
     layout = "shelf"
     skill_names = ("Pick", "Move", "Place")
     Params = ShelfParams
+    Scene = ShelfScene
     relative_observation: ClassVar[bool] = True
     opening_band: ClassVar[float] = 0.003  # m per finger
     default_force_threshold = 30.0
@@ -241,6 +243,9 @@ class ShelfTask(Task):
 
     def plan(self) -> list[Skill]:
         return [ShelfPick(), ShelfMove(), ShelfPlace()]
+
+    def sample_scene(self, rng: np.random.Generator, name: str | None = None) -> SceneSpec:
+        return sample_shelf_scene(rng, self.scene_cfg, self.layout, name or self.name)
 
     @property
     def shelf(self) -> Shelf:
@@ -317,13 +322,14 @@ class ClutteredShelfTask(ShelfTask):
     # observation: the shelf's relative one did not help here (ten paired seeds, -1.0 points)
     version = 3
     Params = ClutteredShelfParams
+    Scene = ClutteredShelfScene
     relative_observation = False
     opening_band = 0.0
 
     @property
     def obs_fields(self) -> tuple[ObsField, ...]:
         extra = []
-        for k in range(self.cfg.scene.clutter_count):
+        for k in range(self.scene_cfg.clutter_count):
             extra += [(f"clutter{k}_position", 3, "m, world frame"), (f"clutter{k}_tilt", 1, "rad")]
         return (*super().obs_fields, *extra)
 

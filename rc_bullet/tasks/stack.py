@@ -156,7 +156,7 @@ class StackTask(Task):
         params = {**cfg.params, "base_height": (model, model)}
         return dataclasses.replace(super().unperturbed(cfg), params=params)
 
-    def sample_scene(self, rng: np.random.Generator) -> SceneSpec:
+    def sample_scene(self, rng: np.random.Generator, name: str | None = None) -> SceneSpec:
         def u(lo_hi: tuple[float, float]) -> float:
             return round(float(rng.uniform(*lo_hi)), 5)
 
@@ -166,7 +166,7 @@ class StackTask(Task):
             role="clutter", rgba=(0.30, 0.45, 0.75, 1.0),
         )  # fmt: skip
         box = BoxObject("box", BOX_SIZE, (u(BOX_XY[0]), u(BOX_XY[1]), BOX_SIZE[2] / 2), 0.0, 300.0)
-        spec = SceneSpec(self.name, self.layout, Table(), (), (box, base))
+        spec = SceneSpec(name or self.name, self.layout, Table(), (), (box, base))
         validate(spec)
         return spec
 
