@@ -4,6 +4,7 @@ subcommand does is in :mod:`rc_bullet.commands`."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,28 @@ from rc_bullet.schema import ConfigError
 from rc_bullet.vocab import METHODS, OBJECT_SHAPES
 
 
+def _int_in(lo: int, hi: int | None = None, what: str = "an integer") -> Any:
+    """An argparse type: an integer in [lo, hi] (an error naming the flag otherwise)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            bounds = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be {bounds}, got {value}")
+        return value
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
+
+
+SEED = _int_in(0, 2**32 - 1, "a seed")
+COUNT = _int_in(1, what="a positive integer")
+INDEX = _int_in(0, what="a non-negative integer")
+
+
 class _Help(argparse.HelpFormatter):
     """Help that shows each option's default (where it has one worth showing)."""
 
@@ -47,19 +70,31 @@ def _sub(group: Any, name: str, help: str, **kw: Any) -> argparse.ArgumentParser
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from rc_bullet import __version__
+
     p = argparse.ArgumentParser(
         prog="rc-bullet",
         description="rc_bullet: learn and run recovery policies for model-based manipulation "
-        "(RecoveryChaining in PyBullet). Each subcommand has its own --help.",
+        "(RecoveryChaining in PyBullet). Each subcommand has its own --help. Tasks of other "
+        f"packages join through the entry-point group {ENTRY_POINTS!r} or --import MODULE "
+        "(before the subcommand).",
         formatter_class=_Help,
+    )
+    p.add_argument("--version", action="version", version=f"rc-bullet {__version__}")
+    p.add_argument(
+        "--import",
+        metavar="MODULE",
+        dest="imports",
+        action="append",
+        help="import MODULE first, so the tasks it registers are known (repeatable)",
     )
     sub = p.add_subparsers(dest="command", required=True)
 
     d = _sub(sub, "demo", help="the pipeline, small, on shelf: discover, train, evaluate")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--failures", type=int, default=40, help="failures to discover")
-    d.add_argument("--timesteps", type=int, default=50_000, help="RC training control steps")
-    d.add_argument("--episodes", type=int, default=50, help="evaluation episodes")
+    d.add_argument("--seed", type=SEED, default=0)
+    d.add_argument("--failures", type=COUNT, default=40, help="failures to discover")
+    d.add_argument("--timesteps", type=COUNT, default=50_000, help="RC training control steps")
+    d.add_argument("--episodes", type=COUNT, default=50, help="evaluation episodes")
     d.add_argument(
         "--out",
         type=Path,
@@ -69,8 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
 
     s = _sub(sub, "scenes", help="generate random scenes (URDFs, manifest, previews)")
-    s.add_argument("--n", type=int, required=True, help="number of scenes")
-    s.add_argument("--seed", type=int, required=True)
+    s.add_argument("--n", type=COUNT, required=True, help="number of scenes")
+    s.add_argument("--seed", type=SEED, required=True)
     s.add_argument("--out", type=Path, required=True, help="new output directory")
     s.add_argument("--task", choices=task_names(), default="shelf", help="whose scenes")
     s.add_argument(
@@ -79,28 +114,26 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="the object to shelve (default: the config's, a box)",
     )
-    s.add_argument(
-        "--config", type=Path, default=None, help="YAML file of the task's scene keys"
-    )
+    s.add_argument("--config", type=Path, default=None, help="YAML file of the task's scene keys")
     s.add_argument("--no-preview", action="store_true", help="skip the PNG previews")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=cmd_scenes)
 
     def task_args(q: argparse.ArgumentParser) -> None:
         q.add_argument("--task", choices=task_names(), required=True)
-        q.add_argument("--seed", type=int, required=True)
+        q.add_argument("--seed", type=SEED, required=True)
         q.add_argument("--config", type=Path, default=None, help="YAML file of TaskConfig keys")
 
     n = _sub(sub, "nominal", help="nominal success rate over fresh random episodes")
     task_args(n)
-    n.add_argument("--episodes", type=int, required=True)
+    n.add_argument("--episodes", type=COUNT, required=True)
     n.add_argument("--json", action="store_true", help="print one JSON object")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
     n.set_defaults(func=cmd_nominal)
 
     dc = _sub(sub, "discover", help="record nominal failures into a dataset")
     task_args(dc)
-    dc.add_argument("--failures", type=int, required=True, help="failures to record")
+    dc.add_argument("--failures", type=COUNT, required=True, help="failures to record")
     dc.add_argument("--out", type=Path, required=True, help="new dataset directory")
     dc.add_argument("--json", action="store_true", help="print one JSON object")
     dc.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -113,9 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     fv.add_argument("--json", action="store_true", help="print one JSON object")
     fv.set_defaults(func=cmd_failures_verify)
 
-    r = _sub(sub,
-        "render", help="render a nominal or recovery episode headless (.gif, .mp4, .png)"
-    )
+    r = _sub(sub, "render", help="render a nominal or recovery episode headless (.gif, .mp4, .png)")
     task_args(r)
     r.add_argument("--out", type=Path, required=True)
     r.add_argument(
@@ -125,24 +156,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="a run: render evaluation episode --episode of --seed (as rc-bullet evaluate "
         "draws it) with this policy recovering from its failure; .png gives a contact sheet",
     )
-    r.add_argument("--episode", type=int, default=0, help="episode index within the seed")
-    r.add_argument("--every", type=int, default=2, help="control steps per frame")
+    r.add_argument("--episode", type=INDEX, default=0, help="episode index within the seed")
+    r.add_argument("--every", type=COUNT, default=2, help="control steps per frame")
     r.set_defaults(func=cmd_render)
 
-    t = _sub(sub, "train", help="train a recovery policy (PPO): rc, lazy-rc, pp, rlr")
-    t.add_argument("--task", choices=task_names(), default=None)
-    t.add_argument("--method", choices=METHODS, default=None)
-    t.add_argument("--failures", type=Path, default=None, help="failure dataset directory")
-    t.add_argument("--timesteps", type=int, default=None, help="simulated control steps")
-    t.add_argument("--seed", type=int, default=None)
-    t.add_argument("--out", type=Path, default=None, help="new run directory")
+    t = _sub(
+        sub,
+        "train",
+        help="train a recovery policy (PPO): rc, lazy-rc, pp, rlr",
+        description="Train a recovery policy with PPO. A new run needs --out and --failures "
+        "(and takes --task, --method, --seed, --timesteps, --config, else the config's "
+        "defaults); --resume RUN continues a run from its checkpoint, with --timesteps to "
+        "train longer.",
+    )
+    t.add_argument("--task", choices=task_names(), default=None, help="(new run; default shelf)")
+    t.add_argument("--method", choices=METHODS, default=None, help="(new run; default rc)")
+    t.add_argument(
+        "--failures", type=Path, default=None, help="failure dataset directory (new run: needed)"
+    )
+    t.add_argument(
+        "--timesteps", type=COUNT, default=None, help="simulated control steps (default 200000)"
+    )
+    t.add_argument("--seed", type=SEED, default=None, help="(new run; default 0)")
+    t.add_argument("--out", type=Path, default=None, help="new run directory (new run: needed)")
     t.add_argument("--resume", type=Path, default=None, help="continue this run directory")
     t.add_argument("--config", type=Path, default=None, help="YAML file of TrainConfig keys")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
-    cf = _sub(sub,
+    cf = _sub(
+        sub,
         "config",
         help="print the configuration a run would use, every default written out, as YAML",
         description="Print the configuration in force as YAML: --of train (the default) the "
@@ -165,8 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = _sub(sub, "evaluate", help="Nom + recovery success on fresh random episodes")
     e.add_argument("--task", choices=task_names(), required=True)
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
-    e.add_argument("--episodes", type=int, required=True)
-    e.add_argument("--seed", type=int, required=True)
+    e.add_argument("--episodes", type=COUNT, required=True)
+    e.add_argument("--seed", type=SEED, required=True)
     e.add_argument(
         "--object",
         default=None,
@@ -190,13 +234,13 @@ def build_parser() -> argparse.ArgumentParser:
     sw = _sub(sub, "sweep", help="train and evaluate the tasks x methods x seeds matrix")
     sw.add_argument("--tasks", choices=task_names(), nargs="+", required=True)
     sw.add_argument("--methods", choices=METHODS, nargs="+", required=True)
-    sw.add_argument("--seeds", type=int, nargs="+", required=True)
-    sw.add_argument("--timesteps", type=int, required=True, help="control steps per run")
+    sw.add_argument("--seeds", type=SEED, nargs="+", required=True)
+    sw.add_argument("--timesteps", type=COUNT, required=True, help="control steps per run")
     sw.add_argument("--out", type=Path, required=True, help="RUNS_DIR (reused: runs resume)")
-    sw.add_argument("--episodes", type=int, default=200, help="evaluation episodes per run")
-    sw.add_argument("--eval-seed", type=int, default=1)
-    sw.add_argument("--failures", type=int, default=100, help="failures discovered per task")
-    sw.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    sw.add_argument("--episodes", type=COUNT, default=200, help="evaluation episodes per run")
+    sw.add_argument("--eval-seed", type=SEED, default=1)
+    sw.add_argument("--failures", type=COUNT, default=100, help="failures discovered per task")
+    sw.add_argument("--workers", type=COUNT, default=None, help="local processes (default: cores)")
     sw.add_argument("--ray", default=None, metavar="ADDRESS", help="run on this Ray cluster")
     sw.add_argument("--config", type=Path, default=None, help="YAML of TrainConfig defaults")
     sw.add_argument(
@@ -214,8 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", type=Path, default=None, help="default: RUNS_DIR/report")
     rp.set_defaults(func=cmd_report)
 
-    ar = _sub(sub,
-        "archive", help="copy a sweep's plain result files (what report reads) to commit them"
+    ar = _sub(
+        sub, "archive", help="copy a sweep's plain result files (what report reads) to commit them"
     )
     ar.add_argument("runs_dir", type=Path)
     ar.add_argument("dest", type=Path)
@@ -252,13 +296,68 @@ def reference_markdown() -> str:
     return "\n".join(out) + "\n"
 
 
+ENTRY_POINTS = "rc_bullet.tasks"
+"""The entry-point group a package's tasks join the CLI by: each entry point names a module
+(or a callable) that registers its tasks (:func:`rc_bullet.registration.register_task`)."""
+
+
+def load_task_modules(argv: list[str]) -> list[str]:
+    """Import the modules that register tasks before the parser lists them: every entry point
+    of :data:`ENTRY_POINTS`, then each ``--import MODULE`` of ``argv``. Returns ``argv``
+    without the ``--import`` options."""
+    import importlib
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINTS):
+        loaded = ep.load()
+        if callable(loaded):
+            loaded()
+    rest, i = [], 0
+    while i < len(argv):
+        word = argv[i]
+        if word == "--import" or word.startswith("--import="):
+            module = word.partition("=")[2] if "=" in word else None
+            if module is None:
+                if i + 1 >= len(argv):
+                    raise SystemExit("rc-bullet: error: argument --import: expected a module")
+                module, i = argv[i + 1], i + 1
+            try:
+                importlib.import_module(module)
+            except ImportError as e:
+                raise SystemExit(f"rc-bullet: error: argument --import: {e}") from None
+        else:
+            rest.append(word)
+        i += 1
+    return rest
+
+
+def _resume_hint(args: argparse.Namespace) -> str:
+    """What resumes an interrupted command, where something does."""
+    if args.command == "train":
+        run = args.resume or args.out
+        return f"; resume with: rc-bullet train --resume {run}" if run else ""
+    if args.command == "sweep":
+        return "; run the same command again: finished runs are skipped, the others resume"
+    if args.command == "demo":
+        return "; what it finished is on disk, rerun it with --out to start afresh"
+    return "; nothing half-written is left"
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = load_task_modules(list(sys.argv[1:] if argv is None else argv))
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ConfigError, SceneError, FileExistsError, FileNotFoundError, ValueError) as e:
         print(f"rc-bullet {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\nrc-bullet {args.command}: interrupted{_resume_hint(args)}", file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        # skip the interpreter's teardown: PyBullet's clients and SB3's loggers raise from
+        # their finalizers then, and every file rc_bullet writes is already whole on disk
+        os._exit(130)
 
 
 if __name__ == "__main__":

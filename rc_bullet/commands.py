@@ -295,6 +295,19 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     if args.resume:
         cfg, out = resume_config(args.resume, args.timesteps), args.resume
+        given = {"task": args.task, "method": args.method, "seed": args.seed}
+        given["failures"] = str(args.failures) if args.failures else None
+        for key, value in given.items():
+            saved = getattr(cfg, key)
+            if value is not None and value != saved and not (
+                key == "failures" and Path(value).resolve() == Path(saved).resolve()
+            ):
+                raise ValueError(
+                    f"--{key} {value} contradicts the run's {key} {saved} "
+                    f"({args.resume}/config.yaml): leave it out to resume the run"
+                )
+        if args.config:
+            raise ValueError("--config goes with a new run: a resumed run keeps its config")
     else:
         if args.out is None:
             raise ValueError("--out RUN is required (or --resume RUN)")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -293,7 +294,7 @@ def verify(path: str | Path) -> dict[str, Any]:
 
 # -- the default failure sets of the env ids ---------------------------------------------------
 
-DEFAULT_FAILURES = 10  # records in the default failure set of an env id
+DEFAULT_FAILURES = 30  # records in the default failure set of an env id: 24 train, 6 test
 DEFAULT_SEED = 0
 
 
@@ -304,8 +305,9 @@ def cache_dir() -> Path:
 
 
 def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
-    """The default failure set of ``task``: :data:`DEFAULT_FAILURES` failures discovered with
-    seed :data:`DEFAULT_SEED` on first use (about a minute), then read from the cache.
+    """The default failure set of ``task``: :data:`DEFAULT_FAILURES` failures (split 24
+    train / 6 test) discovered with seed :data:`DEFAULT_SEED` on first use (10-60 s; one
+    line on stderr says so), then read from the cache (:func:`cache_dir`).
 
     Deterministic: the cache key holds the task configuration, so a changed default makes a
     new set rather than reusing a stale one.
@@ -317,6 +319,12 @@ def default_failures(task: str, cfg: TaskConfig | None = None) -> Path:
     name = f"{task}-v{version}-f{DATASET_FORMAT}-n{DEFAULT_FAILURES}-s{DEFAULT_SEED}-{key}"
     path = cache_dir() / "failures" / name
     if not (path / "manifest.json").exists():
+        print(
+            f"rc_bullet: discovering {task}'s default failure set ({DEFAULT_FAILURES} failures,"
+            f" seed {DEFAULT_SEED}) into {path}; once",
+            file=sys.stderr,
+            flush=True,
+        )
         try:
             discover(
                 task, DEFAULT_FAILURES, DEFAULT_SEED, path, cfg, max_runs=25 * DEFAULT_FAILURES

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
@@ -22,12 +23,13 @@ from rc_bullet.config import EnvConfig
 from rc_bullet.discovery import FailureDataset, FailureRecord, default_failures
 from rc_bullet.registration import ENV_IDS
 from rc_bullet.skills import PRIMITIVE_NAMES, interpolate, primitive_target, run_plan
-from rc_bullet.snapshot import DiskSnapshot
+from rc_bullet.snapshot import DiskSnapshot, load_snapshot
 from rc_bullet.tasks import Task, make_task
 from rc_bullet.types import RecoveryResult, Transition
 from rc_bullet.vocab import MODES, Mode, Split, TransitionKind
 
 GRIPPER_NAMES = ("open", "close")
+FRAME_EVERY = 2  # control steps between the pictures of render_mode="rgb_array_list"
 
 
 class OptionOracle(Protocol):
@@ -256,12 +258,25 @@ class RecoveryEnv(gym.Env):
     ## Arguments
     ``task`` (a registered task: pick-place, shelf, cluttered-shelf, stack); ``failures``
     (dataset directory, or an open :class:`FailureDataset` to share one checked copy between
-    envs; ``None`` = the default set, discovered on first use and cached, see
-    :func:`default_failures`);
+    envs; ``None`` = the default set: 30 failures, 24 train and 6 test, discovered on first
+    use in 10-60 s, one line on stderr, and cached, see :func:`default_failures`);
     ``split`` ("train", "test", "all"); ``mode``; ``cfg`` (:class:`EnvConfig`);
     ``max_worlds`` (scenes kept built); ``oracle``; ``reward_model``; ``shard`` = (i, n):
     draw only from every n-th record starting at i, so each of n vectorised envs keeps its
-    own few scenes built instead of rebuilding one at almost every reset.
+    own few scenes built instead of rebuilding one at almost every reset; ``render_mode``
+    (``"rgb_array"``: the current picture; ``"rgb_array_list"``: every picture since the last
+    ``render()``, one each 2 control steps through primitives and options, 10 a simulated
+    second, so ``gymnasium.wrappers.RecordVideo`` shows a whole recovery).
+
+    ## Info
+    ``reset``: ``record`` (the failure's id), ``failure_type`` and ``obs_fields`` (the
+    observation's field names, in order). ``step``: ``sim_steps`` (control steps simulated),
+    ``kind`` (primitive, gripper, option, lazy), ``action``, ``option`` (an option's first
+    skill) and, at the episode's end, ``is_success`` and ``failure``.
+
+    ## Copies
+    ``copy.deepcopy(env)`` and ``pickle`` give an env of its own (its own physics client) in
+    the same state: the same actions give the same observations.
 
     ## Version History
     - v4 (the shelf only; the cluttered shelf stays v3): the observation in the nominal
@@ -286,7 +301,10 @@ class RecoveryEnv(gym.Env):
     - v0: first version.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": ["rgb_array", "rgb_array_list"],
+        "render_fps": 20 // FRAME_EVERY,
+    }
 
     def __init__(
         self,
@@ -301,6 +319,10 @@ class RecoveryEnv(gym.Env):
         render_mode: str | None = None,
         shard: tuple[int, int] | None = None,
     ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode {render_mode!r}: choose one of {self.metadata['render_modes']}"
+            )
         if isinstance(failures, FailureDataset):  # opened (and checksummed) once, shared
             self.dataset, path = failures, failures.path
         else:
@@ -328,6 +350,15 @@ class RecoveryEnv(gym.Env):
         )
         self.record: FailureRecord | None = None
         self._obs: np.ndarray | None = None
+        # what a copy or an unpickled env is rebuilt from (its own world, then the state)
+        self._init_args: dict[str, Any] = {
+            "task": task, "failures": str(path), "split": split, "mode": mode, "cfg": cfg,
+            "max_worlds": max_worlds, "oracle": oracle, "reward_model": reward_model,
+            "render_mode": render_mode, "shard": shard,
+        }  # fmt: skip
+        self._frames: list[np.ndarray] = []
+        if render_mode == "rgb_array_list":
+            self.task.observers.append(self._grab)
 
     def _observe(self, obs: np.ndarray) -> np.ndarray:
         self._obs = obs.astype(np.float32)
@@ -346,7 +377,13 @@ class RecoveryEnv(gym.Env):
         self.task.restore(self._loaded[self.record.id])
         self.task.begin_recovery(np.random.default_rng(self.np_random.integers(2**63)))
         self.mdp.start()
-        info = {"record": self.record.id, "failure_type": self.record.type}
+        if self.render_mode == "rgb_array_list":
+            self._frames = [self._picture()]
+        info = {
+            "record": self.record.id,
+            "failure_type": self.record.type,
+            "obs_fields": [name for name, _, _ in self.task.obs_fields],
+        }
         return self._observe(self.mdp.observation()), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -369,13 +406,65 @@ class RecoveryEnv(gym.Env):
             raise FloatingPointError(f"non-finite observation after action {a}: {obs}")
         return obs, t.reward, t.terminated, t.truncated, info
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
+    def render(self) -> Any:
+        """``rgb_array``: the current picture (RGB uint8, the task's camera).
+        ``rgb_array_list``: every picture since the last call, one each :data:`FRAME_EVERY`
+        control steps through primitives and options (10 a simulated second), so a video
+        shows a whole recovery."""
+        if self.render_mode == "rgb_array":
+            return self._picture()
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return None
+
+    def _picture(self) -> np.ndarray:
         return self.task.world.render(self.task.camera)
+
+    def _grab(self, task: Task) -> None:
+        if task.steps % FRAME_EVERY == 0:
+            self._frames.append(self._picture())
 
     def close(self) -> None:
         self.task.close()
+
+    # -- copies and pickles: an env of its own, in the same state ------------------------------
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Plain data: the constructor's arguments, the generator, and during an episode the
+        world's snapshot as files (scene, ``.bullet`` state, Python-side state)."""
+        state: dict[str, Any] = {
+            "init": self._init_args,
+            "np_random": None if self._np_random is None else self._np_random.bit_generator.state,
+            "np_random_seed": self._np_random_seed,
+            "record": None if self.record is None else self.record.id,
+            "obs": self._obs,
+            "primitives": self.mdp.primitives,
+            "snapshot": None,
+        }
+        if self._obs is not None:
+            with tempfile.TemporaryDirectory() as tmp:
+                # the world continues from what it wrote, as the copy will: the two stay equal
+                snap = self.task.world.save_to_disk(Path(tmp) / "snapshot")
+                state["snapshot"] = {f.name: f.read_bytes() for f in snap.iterdir()}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["init"])  # type: ignore[misc]
+        if state["np_random"] is not None:
+            self._np_random = np.random.Generator(np.random.PCG64())
+            self._np_random.bit_generator.state = state["np_random"]
+        self._np_random_seed = state["np_random_seed"]
+        if state["snapshot"] is not None:
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "snapshot"
+                path.mkdir()
+                for name, data in state["snapshot"].items():
+                    (path / name).write_bytes(data)
+                self.task.restore(load_snapshot(path))
+            self.record = next(r for r in self.records if r.id == state["record"])
+            self._obs = state["obs"]
+            self.mdp.primitives = state["primitives"]
 
 
 __all__ = [

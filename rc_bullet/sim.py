@@ -45,26 +45,34 @@ from rc_bullet.urdfgen import write_urdfs
 
 
 @contextlib.contextmanager
-def _native_stdout_silenced():
-    """Point file descriptor 1 at /dev/null: PyBullet's C code prints banners ('argv[0]=',
-    its build time) straight to it, which would corrupt a ``--json`` line on stdout."""
+def _native_stdout_silenced(fds: tuple[int, ...] = (1,)):
+    """Point file descriptors ``fds`` (stdout) at /dev/null: PyBullet's C code prints
+    banners ('argv[0]=', its build time) straight to them, which would corrupt a ``--json``
+    line on stdout and clutter every command's stderr."""
     sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {}
     try:
-        saved = os.dup(1)
-    except OSError:  # no usable stdout at all: nothing to protect
+        for fd in fds:
+            saved[fd] = os.dup(fd)
+    except OSError:  # no usable descriptor: nothing to protect
+        for dup in saved.values():
+            os.close(dup)
         yield
         return
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        for fd in fds:
+            os.dup2(devnull, fd)
         yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        for fd, dup in saved.items():
+            os.dup2(dup, fd)
+            os.close(dup)
         os.close(devnull)
 
 
-with _native_stdout_silenced():
+with _native_stdout_silenced((1, 2)):  # the build-time banner goes to stderr
     import pybullet
     from pybullet_utils import bullet_client
 
@@ -317,11 +325,6 @@ class World:
         if link is not None:
             kwargs["linkIndexA"] = self.link(body, link)
         return float(sum(p[9] for p in self._client.getContactPoints(**kwargs)))
-
-    def clearance(self, body: str, other: str, within: float) -> float:
-        """Smallest distance (m) between ``body`` and ``other``; ``within`` if it is more."""
-        pts = self._client.getClosestPoints(self.body(body), self.body(other), within)
-        return min((float(p[8]) for p in pts), default=within)
 
     def contacts(self, body: str) -> list[tuple[str, str, str, float]]:
         """(link of ``body``, other body, its link, normal force N) of every contact point."""

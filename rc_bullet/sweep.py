@@ -22,6 +22,7 @@ import functools
 import json
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -146,6 +147,31 @@ def plan_jobs(
 def _worker_init() -> None:
     # one core per worker: torch's and OpenMP's thread pools would otherwise oversubscribe
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    # Ctrl-C is the driver's to handle (it stops the workers): no traceback from each of them
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def check_matrix(
+    seeds: Sequence[int], timesteps: int, episodes: int, failures: int, workers: int | None
+) -> None:
+    """Refuse a matrix that cannot run, before anything is created or simulated."""
+    bad = []
+    if failures < MIN_FAILURES:
+        bad.append(
+            f"failures {failures}: at least {MIN_FAILURES}, so that the dataset's test split "
+            "(a fifth) holds a failure for the learning curve"
+        )
+    if timesteps < 1 or episodes < 1:
+        bad.append(f"timesteps {timesteps} and episodes {episodes} must be >= 1")
+    if workers is not None and workers < 1:
+        bad.append(f"workers {workers} must be >= 1")
+    if any(not 0 <= s < 2**32 for s in seeds):
+        bad.append(f"seeds {list(seeds)} must be in [0, 2**32)")
+    if bad:
+        raise ValueError("; ".join(bad))
+
+
+MIN_FAILURES = 3  # round(0.8 * 3) = 2 train, 1 test
 
 
 def sweep(
@@ -173,12 +199,13 @@ def sweep(
     config every task's failures are discovered under, and so the one its runs train and
     are evaluated under (they read it from the dataset); a RUNS_DIR whose datasets were
     discovered under another is refused (:class:`SweepError`)."""
+    check_matrix(seeds, timesteps, episodes, failures, workers)
     root = Path(root)
     if ray_address:
         root = root.resolve()  # Ray workers do not share the driver's working directory
+    check_datasets(root, tasks, task_config)
     root.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _msg: None)
-    check_datasets(root, tasks, task_config)
     disc = [
         (t, failures, discovery_seed, str(rundir.failures_dir(root, t)), task_config) for t in tasks
     ]
@@ -205,36 +232,60 @@ def sweep(
     n = workers or os.cpu_count() or 1
     tally = _Tally(len(jobs), say)
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init) as pool:
-        for r in pool.map(discover_job, *zip(*disc, strict=True)):
-            say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
-        k = len(tasks)
-        paths = {}
-        for r in pool.map(prefix_job, tasks, [episodes] * k, [eval_seed] * k, [str(root)] * k):
-            state = "cached" if r["skipped"] else "simulated"
-            say(f"nominal prefixes {r['task']}: {r['failures']} failures, {state} -> {r['path']}")
-            paths[r["task"]] = r["path"]
-        jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
-        futures = {pool.submit(run_job, j): j for j in jobs}
-        total = len(jobs) * timesteps
-        finished: set[str] = set()
-
-        def steps() -> int:
-            return sum(
-                timesteps if j.run in finished else _steps_done(Path(j.run), timesteps)
-                for j in jobs
-            )
-
-        bar = Progress("sweep", total, unit="step", initial=steps(), quiet=not show_bar)
-        pending = set(futures)
-        while pending:
-            done, pending = cf.wait(pending, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
-            for fut in done:
-                finished.add(futures[fut].run)
-                tally.add(futures[fut], fut.result)
-            bar.update_to(steps(), f"{len(tally.results)}/{len(jobs)} runs done")
-        bar.close(f"{len(tally.results)}/{len(jobs)} runs done")
+    pool = cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_worker_init)
+    try:
+        _run_local(pool, disc, jobs, tasks, episodes, eval_seed, root, timesteps, tally, say,
+                   show_bar, poll_s)  # fmt: skip
+    except BaseException:  # Ctrl-C: stop the workers; finished runs are on disk, the rest resume
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return tally.finish()
+
+
+def _run_local(
+    pool: cf.ProcessPoolExecutor,
+    disc: list[tuple],
+    jobs: list[Job],
+    tasks: Sequence[str],
+    episodes: int,
+    eval_seed: int,
+    root: Path,
+    timesteps: int,
+    tally: _Tally,
+    say: Callable[[str], None],
+    show_bar: bool,
+    poll_s: float,
+) -> None:
+    for r in pool.map(discover_job, *zip(*disc, strict=True)):
+        say(f"failures {r['task']}: {'cached' if r.get('skipped') else r}")
+    k = len(tasks)
+    paths = {}
+    for r in pool.map(prefix_job, tasks, [episodes] * k, [eval_seed] * k, [str(root)] * k):
+        state = "cached" if r["skipped"] else "simulated"
+        say(f"nominal prefixes {r['task']}: {r['failures']} failures, {state} -> {r['path']}")
+        paths[r["task"]] = r["path"]
+    jobs = [replace(j, prefixes=paths[j.cfg.task]) for j in jobs]
+    futures = {pool.submit(run_job, j): j for j in jobs}
+    total = len(jobs) * timesteps
+    finished: set[str] = set()
+
+    def steps() -> int:
+        return sum(
+            timesteps if j.run in finished else _steps_done(Path(j.run), timesteps) for j in jobs
+        )
+
+    bar = Progress("sweep", total, unit="step", initial=steps(), quiet=not show_bar)
+    pending = set(futures)
+    while pending:
+        done, pending = cf.wait(pending, timeout=poll_s, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            finished.add(futures[fut].run)
+            tally.add(futures[fut], fut.result)
+        bar.update_to(steps(), f"{len(tally.results)}/{len(jobs)} runs done")
+    bar.close(f"{len(tally.results)}/{len(jobs)} runs done")
 
 
 class SweepError(RuntimeError):

@@ -131,16 +131,20 @@ def test_lazy_oracle_skips_the_rollout(datasets):
     env.close()
 
 
-def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch):
+def test_default_failures_are_discovered_once_and_cached(tmp_path, monkeypatch, capsys):
+    assert discovery.DEFAULT_FAILURES == 30  # a test split of 6: enough to mean something
     monkeypatch.setenv("RC_BULLET_CACHE", str(tmp_path))
     monkeypatch.setattr(discovery, "DEFAULT_FAILURES", 2)
     env = gym.make("rc_bullet/ShelfRecovery-v4")
+    said = capsys.readouterr().err
+    assert said.count("discovering shelf's default failure set (2 failures, seed 0)") == 1
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
     path = discovery.default_failures("shelf")
     stamp = (path / "manifest.json").stat().st_mtime_ns
     env.close()
     env = gym.make("rc_bullet/ShelfRecovery-v4")
+    assert "discovering" not in capsys.readouterr().err  # cached: no word
     assert (path / "manifest.json").stat().st_mtime_ns == stamp
     assert len(env.unwrapped.dataset) == 2
     env.close()
@@ -156,3 +160,84 @@ def test_env_ids_carry_the_task_version():
 
     for task, env_id in ENV_IDS.items():
         assert env_id.endswith(f"-v{TASK_CLASSES[task].version}")
+
+
+def _drive(env, actions: list[int]) -> list[np.ndarray]:
+    """The observations of ``actions`` (stopping at the episode's end)."""
+    out = []
+    for a in actions:
+        obs, _, terminated, truncated, _ = env.step(a)
+        out.append(obs)
+        if terminated or truncated:
+            break
+    return out
+
+
+def _unpickle_and_drive(blob: bytes, actions: list[int]) -> list[np.ndarray]:
+    import pickle
+
+    env = pickle.loads(blob)
+    try:
+        return _drive(env, actions)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task", list(ENV_IDS))
+def test_a_copied_env_is_independent_and_in_the_same_state(task, datasets):
+    import copy
+
+    env = gym.make(ENV_IDS[task], failures=datasets[task])
+    ref = gym.make(ENV_IDS[task], failures=datasets[task])
+    first, then = [0, 2, 1], [3, 0, 3, 1, 12]  # small moves, then an option
+    for e in (env, ref):
+        e.reset(seed=3)
+        _drive(e, first)
+    twin = copy.deepcopy(env)
+    assert twin.unwrapped.task.world.client is not env.unwrapped.task.world.client
+    mine, yours, theirs = _drive(env, then), _drive(twin, then), _drive(ref, then)
+    assert len(mine) == len(yours) == len(theirs) >= 2
+    for a, b, c in zip(mine, yours, theirs, strict=True):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    twin.close()  # closing one leaves the other working
+    obs, _ = env.reset(seed=4)
+    assert env.step(0)[0].shape == obs.shape
+    env.close()
+    ref.close()
+
+
+@pytest.mark.parametrize("task", ["shelf", "pick-place"])
+def test_an_env_pickled_into_another_process_continues_the_same(task, datasets):
+    import multiprocessing
+    import pickle
+
+    env = RecoveryEnv(task, datasets[task])
+    env.reset(seed=2)
+    _drive(env, [0, 2])
+    blob = pickle.dumps(env)
+    then = [1, 3, 0, 12]
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        theirs = pool.apply(_unpickle_and_drive, (blob, then))
+    mine = _drive(env, then)
+    assert len(mine) == len(theirs) >= 2
+    for a, b in zip(mine, theirs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    env.close()
+
+
+def test_rgb_array_list_holds_the_frames_of_a_whole_option(datasets):
+    env = RecoveryEnv("shelf", datasets["shelf"], render_mode="rgb_array_list")
+    _, info = env.reset(seed=0)
+    assert info["obs_fields"][0] == "tcp_from_place" and len(info["obs_fields"]) == 7
+    (first,) = env.render()  # the failure the recovery starts from
+    assert first.ndim == 3 and first.dtype == np.uint8
+    _, _, terminated, _, info = env.step(12)  # option Pick: the whole plan, run to its end
+    frames = env.render()
+    assert terminated and info["sim_steps"] > 20
+    assert abs(len(frames) - info["sim_steps"] / 2) <= 1  # every FRAME_EVERY = 2 control steps
+    assert env.render() == []  # what was returned is gone
+    assert env.metadata["render_fps"] == 10
+    with pytest.raises(ValueError, match="render_mode 'human'"):
+        RecoveryEnv("shelf", datasets["shelf"], render_mode="human")
+    env.close()

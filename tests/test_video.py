@@ -33,8 +33,10 @@ def test_render_rejects_unknown_formats_and_config_keys(tmp_path, capsys):
 @pytest.mark.parametrize("bad", ["--episodes 0", "--episodes -3"])
 def test_nominal_rejects_bad_episode_counts(bad, capsys):
     argv = ["nominal", "--task", "shelf", "--seed", "0", *bad.split()]
-    assert cli.main(argv) == 2
-    assert "episodes" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # argparse: one line naming the flag
+        cli.main(argv)
+    assert stop.value.code == 2
+    assert "argument --episodes: must be >= 1" in capsys.readouterr().err
 
 
 def test_render_a_recovery_labels_the_failure_and_the_actions(datasets, tmp_path, capsys):
