@@ -31,6 +31,20 @@ def test_mode_action_spaces(datasets):
     rlr.close()
 
 
+def test_rc_release_has_the_gripper_then_the_options(datasets):
+    env = RecoveryEnv("shelf", datasets["shelf"], mode="rc-release")
+    names = env.mdp.action_names
+    assert env.action_space.n == 17 and env.mdp.max_primitives == 10
+    assert names[12:] == ("open", "close", "option:Pick", "option:Move", "option:Place")
+    env.reset(seed=0)
+    closed = env.task.controller.gripper_opening()
+    _, _, _, _, info = env.step(12)  # open: a primitive of the budget, the hand lets go
+    assert info["kind"] == "gripper" and env.task.controller.gripper_opening() > closed + 0.005
+    _, _, terminated, _, info = env.step(14)  # option:Pick, terminal as in RC
+    assert terminated and info["option"] == 0
+    env.close()
+
+
 @pytest.mark.parametrize("task", list(ENV_IDS))
 def test_same_seed_same_trajectory(task, datasets):
     a, b = (RecoveryEnv(task, datasets[task]) for _ in range(2))

@@ -112,3 +112,17 @@ def test_pp_is_not_exported(datasets, tmp_path):
     with pytest.raises(ValueError, match="PP cannot be exported"):
         export_policy(run, tmp_path / "pp.npz")
     assert not (tmp_path / "pp.npz").exists()
+
+
+def test_an_rc_release_run_exports_its_gripper_and_options(datasets, tmp_path):
+    run = _run(datasets, tmp_path, "rc-release")
+    meta = export_policy(run, tmp_path / "rel.npz")
+    assert meta["method"] == "rc-release" and meta["gripper_names"] == ["open", "close"]
+    rec = Recoverer.load(tmp_path / "rel.npz")
+    kinds = {rec.action(i).kind for i in range(len(rec.action_names))}
+    assert kinds == {"primitive", "gripper", "option"}
+    assert rec.action(12).gripper == "open" and rec.action(14).skill == "Pick"
+    ev = evaluate("shelf", [run], 6, seed=3, save=False)
+    dep = _deploy_module().deploy(str(tmp_path / "rel.npz"), 6, 3)
+    assert dep["failures_detail"] == ev["runs"][0]["failures_detail"]
+

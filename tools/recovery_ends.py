@@ -32,9 +32,10 @@ import numpy as np
 import yaml
 
 from rc_bullet import rundir
+from rc_bullet.envs import GRIPPER_NAMES
 from rc_bullet.report import LABELS, collect
 from rc_bullet.skills import PRIMITIVE_NAMES
-from rc_bullet.vocab import METHOD_MODES
+from rc_bullet.vocab import GRIPPER_MODES, METHOD_MODES, OPTION_MODES
 
 ENDS = ("recovered", "option failed", "primitive met a failure", "budget used up")
 
@@ -61,7 +62,9 @@ def _run_layout(run: dict[str, Any], method: str) -> tuple[int | None, int]:
     mode = METHOD_MODES[method]  # type: ignore[index]
     if mode == "rlr":  # primitives and the gripper, no options
         return None, int(env.get("rlr_max_primitives", 100))
-    return (len(PRIMITIVE_NAMES) if mode == "rc" else None), int(env.get("max_primitives", 10))
+    gripper = len(GRIPPER_NAMES) if mode in GRIPPER_MODES else 0
+    first = len(PRIMITIVE_NAMES) + gripper if mode in OPTION_MODES else None
+    return first, int(env.get("max_primitives", 10))
 
 
 def _training_success(progress: list[dict[str, Any]], last: int = 10) -> float | None:
