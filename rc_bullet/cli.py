@@ -12,6 +12,7 @@ from typing import Any
 from rc_bullet.commands import (
     cmd_archive,
     cmd_config,
+    cmd_convert_run,
     cmd_demo,
     cmd_discover,
     cmd_evaluate,
@@ -24,6 +25,7 @@ from rc_bullet.commands import (
     cmd_sweep,
     cmd_train,
 )
+from rc_bullet.files import InUse
 from rc_bullet.registration import task_names
 from rc_bullet.scene import SceneError
 from rc_bullet.schema import ConfigError
@@ -206,6 +208,22 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", type=Path, required=True, help="the export file (.npz)")
     x.add_argument("--json", action="store_true", help="print one JSON object")
     x.set_defaults(func=cmd_export)
+    cv = _sub(
+        sub,
+        "convert-run",
+        help="convert a run of rc_bullet 0.1.0 (pickled model.zip) to the plain formats",
+        description="Convert a run of rc_bullet 0.1.0: load its model.zip and vecnormalize.pkl "
+        "(pickle: loading one runs whatever code it holds) and write policy.pth and "
+        "normalizer.npz beside them. Only for runs you trust; needs --trust-pickle.",
+    )
+    cv.add_argument("run", type=Path, help="the run directory")
+    cv.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="load the pickles: you trust where the run came from",
+    )
+    cv.set_defaults(func=cmd_convert_run)
+
     e = _sub(sub, "evaluate", help="Nom + recovery success on fresh random episodes")
     e.add_argument("--task", choices=task_names(), required=True)
     e.add_argument("--policy", type=Path, nargs="+", required=True, help="run directories")
@@ -348,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, SceneError, FileExistsError, FileNotFoundError, ValueError) as e:
+    except (ConfigError, SceneError, FileExistsError, FileNotFoundError, ValueError, InUse) as e:
         print(f"rc-bullet {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -396,6 +396,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_convert_run(args: argparse.Namespace) -> int:
+    from rc_bullet.legacy import convert_run
+
+    done = convert_run(args.run, trust_pickle=args.trust_pickle)
+    print(f"converted {', '.join(str(d) for d in done)}: policy.pth, normalizer.npz")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from rc_bullet.report import write_report
 

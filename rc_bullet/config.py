@@ -17,6 +17,14 @@ from rc_bullet.schema import positive as _positive
 from rc_bullet.vocab import Method, TaskName
 
 
+def _at_most(obj: Any, **bounds: float) -> None:
+    """Each named field (or every entry of a tuple field) at most its bound."""
+    for name, hi in bounds.items():
+        v = getattr(obj, name)
+        if any(x > hi for x in (v if isinstance(v, tuple) else (v,))):
+            raise ConfigError(f"{type(obj).__name__}.{name} must be <= {hi}, got {v}")
+
+
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """The physics world.
@@ -232,6 +240,8 @@ class EnvConfig:
     and holds it for ``primitive_steps`` control steps; the gripper command is kept. A recovery
     episode is truncated after ``max_primitives`` primitives (RC, Lazy RC, PP) or
     ``rlr_max_primitives`` (RLR, which must carry the object all the way with primitives).
+    Valid ranges: ``step`` in (0, 0.1] m, ``turn`` in (0, pi] rad, ``primitive_steps`` and
+    both budgets in [1, 1000].
     """
 
     step: float = 0.02
@@ -242,13 +252,19 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "step", "turn", "primitive_steps", "max_primitives", "rlr_max_primitives")
+        _at_most(self, step=0.1, turn=math.pi, primitive_steps=1000, max_primitives=1000,
+                 rlr_max_primitives=1000)  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """Stable-Baselines3 PPO, the paper's settings: ``n_envs`` x ``n_steps`` = 120 actions per
     rollout, minibatches of 60, 10 epochs; separate pi/vf MLPs; ``gamma`` per high-level action.
-    Observations are normalised (VecNormalize), rewards are not."""
+    Observations are normalised (VecNormalize), rewards are not. Valid ranges: ``gamma`` and
+    ``gae_lambda`` in (0, 1], ``clip_range``, ``learning_rate``, ``max_grad_norm`` and
+    ``vf_coef`` > 0 (``learning_rate`` <= 1), ``ent_coef`` >= 0, ``n_envs`` in [1, 256],
+    ``n_steps``, ``batch_size`` and ``n_epochs`` in [1, 100000], each layer of ``net_arch``
+    in [1, 4096] (at most 8 layers)."""
 
     n_envs: int = 10
     n_steps: int = 12
@@ -266,6 +282,13 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "net_arch")
+        _positive(self, "gamma", "gae_lambda", "clip_range", "max_grad_norm", "vf_coef")
+        _at_most(self, gamma=1.0, gae_lambda=1.0, learning_rate=1.0, n_envs=256,
+                 n_steps=100_000, batch_size=100_000, n_epochs=100_000, net_arch=4096)  # fmt: skip
+        if self.ent_coef < 0:
+            raise ConfigError(f"PPOConfig.ent_coef must be >= 0, got {self.ent_coef}")
+        if not 1 <= len(self.net_arch) <= 8:
+            raise ConfigError(f"PPOConfig.net_arch: 1 to 8 layers, got {list(self.net_arch)}")
         if (self.n_envs * self.n_steps) % self.batch_size:
             raise ConfigError(
                 f"PPOConfig: n_envs * n_steps = {self.n_envs * self.n_steps} must be a multiple "
@@ -366,5 +389,6 @@ class TrainConfig:
 
         if self.task not in task_names():
             raise ConfigError(f"TrainConfig.task: {self.task!r} is not one of {list(task_names())}")
-        if self.seed < 0:
-            raise ConfigError(f"TrainConfig.seed must be >= 0, got {self.seed}")
+        if not 0 <= self.seed < 2**32:
+            raise ConfigError(f"TrainConfig.seed must be in [0, 2**32), got {self.seed}")
+        _at_most(self, timesteps=10**10, torch_threads=256, max_worlds=10_000)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -33,6 +34,7 @@ from rc_bullet.files import (
     assembled_dir,
     fsync_files,
     json_digest,
+    locked,
     read_checked_manifest,
     sha256_file,
 )
@@ -42,6 +44,7 @@ from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
+from rc_bullet.vocab import FAILURE_TYPES
 
 DATASET_FORMAT = 1
 RECORD_EVERY = 5  # control steps between recorded trajectory states
@@ -90,7 +93,7 @@ def discover(
     if out.exists():
         raise FileExistsError(f"{out} already exists; refusing to overwrite a dataset")
     max_runs = 5 * failures if max_runs is None else max_runs
-    with assembled_dir(out) as tmp:
+    with locked(out, "failure dataset", beside=True), assembled_dir(out) as tmp:
         manifest = _discover_into(task_name, failures, seed, tmp, cfg, max_runs, progress)
     return manifest
 
@@ -226,9 +229,7 @@ class FailureDataset:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        manifest = read_checked_manifest(
-            self.path / "manifest.json", DATASET_FORMAT, DatasetError, "failure dataset"
-        )
+        manifest = _checked_manifest(self.path)
         self.manifest = manifest
         self.task_name: str = manifest["task"]
         try:  # datasets from before task versions were recorded are version 0
@@ -263,6 +264,74 @@ class FailureDataset:
     def trajectories(self) -> dict[str, np.ndarray]:
         with np.load(self.path / "trajectories.npz") as z:
             return {k: z[k] for k in z.files}
+
+
+RECORD_FILES = (
+    "scene.json", "state.bullet", "python_state.json", "snapshot.json", "record.json",
+    "state.npz",
+)  # fmt: skip
+_ID = re.compile(r"[0-9A-Za-z_-]{1,64}")
+
+
+def _checked_manifest(path: Path) -> dict[str, Any]:
+    """The manifest of the dataset at ``path``, its structure checked and every file the
+    format names (not the manifest's own list) confined to ``path`` and checksummed: any
+    defect is one :class:`DatasetError` naming the file and the field."""
+    meta_file = path / "manifest.json"
+    meta = read_checked_manifest(meta_file, DATASET_FORMAT, DatasetError, "failure dataset", ())
+
+    def bad(field: str, why: str) -> DatasetError:
+        return DatasetError(f"{meta_file}: {field}: {why}")
+
+    records = meta.get("records")
+    if not isinstance(records, list) or not records:
+        raise bad("records", "must be a non-empty list")
+    ids = []
+    for i, r in enumerate(records):
+        if not isinstance(r, dict):
+            raise bad(f"records[{i}]", "must be a mapping")
+        rid = r.get("id")
+        if not isinstance(rid, str) or not _ID.fullmatch(rid):
+            raise bad(
+                f"records[{i}].id", f"must be a plain name (letters, digits, - _), got {rid!r}"
+            )
+        if r.get("type") not in FAILURE_TYPES:
+            raise bad(f"records[{i}].type", f"must be one of {list(FAILURE_TYPES)}")
+        if not isinstance(r.get("skill"), str):
+            raise bad(f"records[{i}].skill", "must be a string")
+        ids.append(rid)
+    if len(set(ids)) != len(ids):
+        raise bad("records", f"duplicate ids {sorted({x for x in ids if ids.count(x) > 1})}")
+    split = meta.get("split")
+    if not isinstance(split, dict) or set(split) != {"train", "test"}:
+        raise bad("split", "must map exactly 'train' and 'test' to lists of record ids")
+    for part, members in split.items():
+        if not isinstance(members, list) or not all(isinstance(m, str) for m in members):
+            raise bad(f"split.{part}", "must be a list of record ids")
+        unknown = sorted(set(members) - set(ids))
+        if unknown or len(set(members)) != len(members):
+            raise bad(f"split.{part}", f"unknown or repeated ids {unknown or members}")
+    if set(split["train"]) & set(split["test"]):
+        raise bad(
+            "split", f"train and test share {sorted(set(split['train']) & set(split['test']))}"
+        )
+    sums = meta.get("sha256")
+    if not isinstance(sums, dict):
+        raise bad("sha256", "must map every file to its digest")
+    if not isinstance(meta.get("task_config"), dict) or not isinstance(meta.get("task"), str):
+        raise bad("task, task_config", "missing")
+    root = path.resolve()
+    files = ["trajectories.npz", *(f"failures/{i}/{f}" for i in ids for f in RECORD_FILES)]
+    for rel in files:
+        fp = path / rel
+        if fp.is_symlink() or not fp.resolve().is_relative_to(root):
+            raise DatasetError(f"{fp}: a link or path out of the dataset")
+        if not fp.is_file():
+            raise DatasetError(f"{fp}: missing")
+        digest = sums.get(rel)
+        if not isinstance(digest, str) or sha256_file(fp) != digest:
+            raise DatasetError(f"{fp}: checksum mismatch (truncated or altered)")
+    return meta
 
 
 def verify(path: str | Path) -> dict[str, Any]:

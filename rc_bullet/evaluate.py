@@ -9,97 +9,24 @@ import dataclasses
 import time
 import typing
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from rc_bullet import rundir
-from rc_bullet.config import TaskConfig, TrainConfig
+from rc_bullet.config import TaskConfig
 from rc_bullet.discovery import DatasetError, FailureDataset
 from rc_bullet.envs import RecoveryEnv, RecoveryMDP, run_recovery
 from rc_bullet.episodes import evaluation_episodes
 from rc_bullet.files import write_json
-from rc_bullet.preconditions import Preconditions
+from rc_bullet.policy import Policy, load_policy
 from rc_bullet.prefixes import nominal_prefixes
 from rc_bullet.schema import with_overrides
 from rc_bullet.software import versions
 from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.tasks import TASK_CLASSES, make_task
-from rc_bullet.vocab import METHOD_MODES, OBJECT_SHAPES, Mode, ObjectShape
-
-
-class _Spaces(gym.Env):
-    """Only the spaces, so VecNormalize statistics can be loaded without a dataset."""
-
-    def __init__(self, obs_size: int, n_actions: int) -> None:
-        self.obs_size = obs_size
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(n_actions)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        return np.zeros(self.obs_size, np.float32), {}
-
-    def step(self, action: Any):
-        raise NotImplementedError
-
-
-@dataclass
-class Policy:
-    """A trained recovery policy read from a run directory."""
-
-    run: Path
-    cfg: TrainConfig
-    model: PPO
-    normalizer: VecNormalize
-    preconditions: Preconditions | None
-
-    @property
-    def mode(self) -> Mode:
-        return METHOD_MODES[self.cfg.method]
-
-    def act(self, obs: np.ndarray) -> int:
-        x = self.normalizer.normalize_obs(np.asarray(obs, dtype=np.float32)[None])
-        action, _ = self.model.predict(x, deterministic=True)
-        return int(np.asarray(action).reshape(-1)[0])
-
-    def finisher(self) -> Callable[[np.ndarray], int] | None:
-        """PP runs the plan suffix its preconditions rate best at the end of its primitives
-        (a function of the privileged state, ``Task.privileged_state``)."""
-        pre = self.preconditions
-        if pre is None:
-            return None
-        return lambda state: int(np.argmax(pre.predict(state)))
-
-
-def load_policy(run: str | Path, model_file: str = rundir.MODEL) -> Policy:
-    """Load ``RUN/model.zip`` (or a checkpoint's), its VecNormalize statistics and, for PP,
-    its precondition models."""
-    run = Path(run)
-    cfg = rundir.read_config(run)
-    rundir.check_version(run, cfg.task)
-    model_path = run / model_file
-    if not model_path.exists():
-        raise FileNotFoundError(f"{model_path}: no trained model (is the run complete?)")
-    model = PPO.load(model_path, device="cpu")
-    obs_shape, actions = model.observation_space.shape, model.action_space
-    if obs_shape is None or len(obs_shape) != 1 or not isinstance(actions, gym.spaces.Discrete):
-        raise ValueError(
-            f"{model_path}: not a recovery policy (vector observations, Discrete actions)"
-        )
-    n_obs, n_actions = int(obs_shape[0]), int(actions.n)
-    venv = DummyVecEnv([lambda: _Spaces(n_obs, n_actions)])
-    normalizer = VecNormalize.load(str(model_path.with_name(rundir.NORMALIZER)), venv)
-    normalizer.training, normalizer.norm_reward = False, False
-    pre = None
-    if cfg.method == "pp":
-        n_skills = len(TASK_CLASSES[cfg.task].skill_names)
-        pre = Preconditions.load(run / rundir.PRECONDITIONS, n_skills)
-    return Policy(run, cfg, model, normalizer, pre)
+from rc_bullet.vocab import OBJECT_SHAPES, ObjectShape
 
 
 def task_config_of(policy: Policy) -> TaskConfig:

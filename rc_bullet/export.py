@@ -1,7 +1,7 @@
 """Export a trained run for :mod:`rc_bullet.runtime`: plain arrays and JSON in one ``.npz``.
 
-SB3's ``model.zip`` and VecNormalize's ``.pkl`` unpickle code when loaded; a robot should never
-unpickle a file from elsewhere. The export holds the policy network's weights, the observation
+A run's files need torch and Stable-Baselines3 to be read; a robot should need neither. The
+export holds the policy network's weights, the observation
 normalisation, the observation fields, the action and option names, the primitives' motions and
 the task and its version, with a SHA-256 over all of it. PP is not exported: its end-of-budget
 choice of plan suffix is a LightGBM model, not the network.
@@ -58,6 +58,9 @@ def export_policy(run: str | Path, out: str | Path) -> dict[str, Any]:
         raise ExportError(f"{run}: dict observations cannot be exported")
     arrays["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
     arrays["obs_var"] = np.asarray(rms.var, dtype=np.float64)
+    bad = [k for k, v in arrays.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise ExportError(f"{run}: non-finite values in {bad}; the run cannot be exported")
     motions = [
         primitive_target(Pose(), k, cfg.env.step, cfg.env.turn) for k in range(len(PRIMITIVE_NAMES))
     ]

@@ -138,12 +138,63 @@ def read_checked_manifest(
     return meta
 
 
+LOCK = ".lock"
+
+
+class InUse(RuntimeError):
+    """Another process is writing into this directory; the message names it."""
+
+
+@contextlib.contextmanager
+def locked(
+    directory: str | Path, what: str = "run directory", beside: bool = False
+) -> Iterator[None]:
+    """Hold ``directory``'s lock while the block writes it: a second writer is refused at
+    once, naming the holder. The lock is the OS's (``flock``), so a dead holder's lock is free
+    again at once; the file (``DIR/.lock``, or with ``beside`` ``.NAME.lock`` next to a
+    directory assembled aside and renamed, a dataset) keeps the last holder's pid and host."""
+    import fcntl
+    import socket
+
+    directory = Path(directory)
+    if beside:  # a directory renamed into place at the end: the lock lives next to it
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        lock_file = directory.parent / f".{directory.name}{LOCK}"
+    else:
+        directory.mkdir(parents=True, exist_ok=True)
+        lock_file = directory / LOCK
+    while True:
+        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise InUse(f"{directory}: the {what} is in use by {holder}") from None
+        try:  # the file we locked is still the one at the path (not one a holder removed)
+            if os.stat(lock_file).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+        yield
+    finally:
+        if beside:  # removed while held: nothing is left beside the directory
+            lock_file.unlink(missing_ok=True)
+        os.close(fd)  # releases the lock
+
+
 __all__ = [
+    "InUse",
     "assembled_dir",
     "atomic_path",
     "atomic_write",
     "fsync_files",
     "json_digest",
+    "locked",
     "read_checked_manifest",
     "sha256_file",
     "umask_mode",

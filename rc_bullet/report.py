@@ -554,7 +554,7 @@ def archive(root: str | Path, dest: str | Path, models: bool = False) -> list[Pa
     ``dest`` in the same layout, so a sweep's results can be committed and reported from
     there (``rc-bullet report DEST`` gives the same tables and plots). Copied: the files of
     ``RESULT_FILES``, every ``eval*.json`` and each task's failure manifest; with ``models``
-    also ``model.zip``, ``vecnormalize.pkl`` and PP's ``preconditions/`` (what ``rc-bullet
+    also ``policy.pth``, ``normalizer.npz`` and PP's ``preconditions/`` (what ``rc-bullet
     evaluate`` needs). Files are written atomically and replace older copies; the failure
     manifest of a task is not replaced by another dataset's while ``dest`` keeps runs trained
     on the old one (archive into another directory, report both). Returns the files

@@ -7,10 +7,15 @@ A run directory holds::
     task_config.json     the TaskConfig of its failure dataset (to rebuild the same task)
     progress.jsonl       one line per PPO rollout: control steps, option counts, lazy stats
     curve.json           the learning curve: test-split recovery success vs control steps
-    checkpoint/          the latest checkpoint (model, normalisation, counters, lazy data)
+    checkpoint/          the latest checkpoint (policy.pth, optimizer.pth, normalizer.npz,
+                         state.json: counters; lazy/: Lazy RC's data)
     tb/                  TensorBoard logs
     preconditions/       PP only: the frozen LightGBM precondition models (text)
-    model.zip, vecnormalize.pkl, result.json    written when the run is complete
+    policy.pth, normalizer.npz, result.json    written when the run is complete, in this
+                         order (result.json says ``complete`` once the others are whole)
+
+Nothing here is pickled: ``policy.pth`` is a torch state dict read with
+``weights_only=True``, ``normalizer.npz`` plain arrays (:mod:`rc_bullet.policy`).
     eval.json            the evaluation ``rc-bullet evaluate`` (or a sweep) wrote
 
 A sweep's directory holds its runs at ``RUNS_DIR/<task>/<method>/seed<S>/`` and each task's
@@ -21,6 +26,8 @@ Every other module asks this one for a run's files, so the format lives in one p
 from __future__ import annotations
 
 import json
+import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +44,11 @@ PROGRESS = "progress.jsonl"
 CURVE = "curve.json"
 RESULT = "result.json"
 EVAL = "eval.json"
-MODEL = "model.zip"
-NORMALIZER = "vecnormalize.pkl"
+MODEL = "policy.pth"  # the network's state dict (torch, loaded with weights_only=True)
+NORMALIZER = "normalizer.npz"  # the observation normalisation, plain arrays
+OPTIMIZER = "optimizer.pth"  # in a checkpoint: the optimizer's state dict
+LEGACY_MODEL = "model.zip"  # 0.1.0's pickled files: refused, converted by rc_bullet.legacy
+LEGACY_NORMALIZER = "vecnormalize.pkl"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_STATE = "state.json"
 LAZY = "lazy"
@@ -135,20 +145,38 @@ def append_progress(run: str | Path, row: dict[str, Any]) -> None:
 
 def drop_progress_after(run: str | Path, sim_steps: int) -> None:
     """Keep the progress rows up to the checkpoint a run resumes from: the rollouts logged
-    after it are trained again, and would otherwise appear twice."""
+    after it are trained again, and would otherwise appear twice. A torn last line (the
+    process died while writing it) is dropped with a warning naming the file; any other
+    unreadable line is an error naming the file and the line."""
     path = Path(run) / PROGRESS
     if not path.exists():
         return
     lines = path.read_text().splitlines(keepends=True)
-    kept = [ln for ln in lines if json.loads(ln)["sim_steps"] <= sim_steps]
-    if len(kept) < len(lines):
+    kept = []
+    for i, line in enumerate(lines):
+        try:
+            row = json.loads(line)
+            steps = int(row["sim_steps"])
+        except (ValueError, KeyError, TypeError):
+            if i == len(lines) - 1:
+                warnings.warn(f"{path}: dropped a torn last line", stacklevel=2)
+                continue
+            raise ValueError(f"{path}, line {i + 1}: not a progress row") from None
+        if steps <= sim_steps:
+            kept.append(line if line.endswith("\n") else line + "\n")
+    if kept != lines:
         atomic_write(path, "".join(kept).encode())
+
+
+def mark_incomplete(run: str | Path) -> None:
+    """Before a complete run trains further: its result no longer describes its files."""
+    if is_complete(run):
+        write_result(run, {**read_result(run), "complete": False})
+
 
 
 def last_sim_steps(run: str | Path) -> int:
     """Control steps in the last progress row (0 without one), read from the file's end."""
-    import os
-
     try:
         with open(Path(run) / PROGRESS, "rb") as fh:
             fh.seek(0, os.SEEK_END)

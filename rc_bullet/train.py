@@ -25,9 +25,17 @@ from rc_bullet.config import TrainConfig
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.envs import RecoveryEnv
 from rc_bullet.episodes import LAZY, stream_rng
-from rc_bullet.evaluate import Policy, score_records
-from rc_bullet.files import assembled_dir, write_json
+from rc_bullet.evaluate import score_records
+from rc_bullet.files import assembled_dir, locked, write_json
 from rc_bullet.lazy import OptionClassifiers
+from rc_bullet.policy import (
+    Policy,
+    load_normalizer,
+    load_weights,
+    make_ppo,
+    refuse_legacy,
+    save_policy,
+)
 from rc_bullet.preconditions import Preconditions
 from rc_bullet.progress import Progress
 from rc_bullet.software import versions
@@ -183,32 +191,23 @@ class Trainer:
         )
 
     def _new_model(self) -> tuple[PPO, VecNormalize]:
-        cfg, p = self.cfg, self.cfg.ppo
+        cfg = self.cfg
         self.venv.seed(cfg.seed)
-        vn = VecNormalize(VecMonitor(self.venv), norm_obs=True, norm_reward=False, gamma=p.gamma)
-        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[p.activation]
-        model = PPO(
-            "MlpPolicy",
-            vn,
-            learning_rate=p.learning_rate,
-            n_steps=p.n_steps,
-            batch_size=p.batch_size,
-            n_epochs=p.n_epochs,
-            gamma=p.gamma,
-            gae_lambda=p.gae_lambda,
-            clip_range=p.clip_range,
-            ent_coef=p.ent_coef,
-            vf_coef=p.vf_coef,
-            max_grad_norm=p.max_grad_norm,
-            policy_kwargs={
-                "net_arch": {"pi": list(p.net_arch), "vf": list(p.net_arch)},
-                "activation_fn": act,
-            },
-            tensorboard_log=str(self.out / rundir.TENSORBOARD),
-            seed=cfg.seed,
-            device="cpu",
-            verbose=0,
+        vn = VecNormalize(
+            VecMonitor(self.venv), norm_obs=True, norm_reward=False, gamma=cfg.ppo.gamma
         )
+        return make_ppo(cfg, vn, str(self.out / rundir.TENSORBOARD)), vn
+
+    def _resumed_model(self, ckpt: Path, state: dict[str, Any]) -> tuple[PPO, VecNormalize]:
+        """The checkpoint's model: the config's PPO with the saved weights, optimizer state,
+        normalisation and counters (nothing unpickled)."""
+        refuse_legacy(ckpt)
+        n_obs = int(self.venv.observation_space.shape[0])  # type: ignore[index]
+        vn = load_normalizer(ckpt, VecMonitor(self.venv), n_obs)
+        model = make_ppo(self.cfg, vn, str(self.out / rundir.TENSORBOARD))
+        load_weights(model, ckpt, optimizer=True)
+        model.num_timesteps = int(state["num_timesteps"])
+        model._n_updates = int(state.get("n_updates", 0))
         return model, vn
 
     # -- what the callback calls ---------------------------------------------------------------
@@ -226,13 +225,13 @@ class Trainer:
     def checkpoint(self) -> None:
         """Write the latest checkpoint atomically (a directory swapped for the old one)."""
         with assembled_dir(self.out / rundir.CHECKPOINT, replace=True) as tmp:
-            self.model.save(tmp / rundir.MODEL)
-            self.vn.save(str(tmp / rundir.NORMALIZER))
+            save_policy(self.model, self.vn, tmp, optimizer=True)
             write_json(
                 tmp / rundir.CHECKPOINT_STATE,
                 {
                     "sim_steps": self.sim_steps,
                     "num_timesteps": int(self.model.num_timesteps),
+                    "n_updates": int(self.model._n_updates),
                     "curve": self.curve,
                     "next_eval": self.next_eval,
                     "resumes": self.resumes,
@@ -265,9 +264,7 @@ class Trainer:
             state = json.loads((ckpt / rundir.CHECKPOINT_STATE).read_text())
             self.resumes = int(state["resumes"]) + 1
             self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
-            vn = VecNormalize.load(str(ckpt / rundir.NORMALIZER), VecMonitor(self.venv))
-            model = PPO.load(ckpt / rundir.MODEL, env=vn, device="cpu")
-            model.tensorboard_log = str(out / rundir.TENSORBOARD)
+            model, vn = self._resumed_model(ckpt, state)
             self.sim_steps = int(state["sim_steps"])
             rundir.drop_progress_after(out, self.sim_steps)
             self.curve = state["curve"]
@@ -311,8 +308,7 @@ class Trainer:
         if not self.curve or self.curve[-1]["sim_steps"] < self.sim_steps:
             self.score()
         self.checkpoint()
-        model.save(out / rundir.MODEL)
-        vn.save(str(out / rundir.NORMALIZER))
+        save_policy(model, vn, out, optimizer=False)  # whole before result.json says complete
         result = {
             "complete": True,
             "task": cfg.task,
@@ -349,6 +345,12 @@ def train(
     as it is.
     """
     out = Path(out)
+    trainer = Trainer(cfg, out, progress)  # checks the config and the dataset first
+    with locked(out):
+        return _train_locked(trainer, cfg, out, resume)
+
+
+def _train_locked(trainer: Trainer, cfg: TrainConfig, out: Path, resume: bool) -> dict[str, Any]:
     if rundir.has_config(out):
         saved = rundir.read_config(out)
         if not resume:
@@ -369,7 +371,8 @@ def train(
                 raise ValueError(f"{out}: resume with a different config ({changed})")
         if rundir.is_complete(out) and saved.timesteps >= cfg.timesteps:
             return rundir.read_result(out)
-    return Trainer(cfg, out, progress).run(resume=resume)
+        rundir.mark_incomplete(out)  # it trains further: its old result no longer holds
+    return trainer.run(resume=resume)
 
 
 def resume_config(run: str | Path, timesteps: int | None = None) -> TrainConfig:

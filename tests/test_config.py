@@ -89,3 +89,34 @@ def test_a_removed_key_loads_at_its_built_in_value_and_is_refused_otherwise(
     assert from_dict(cls, {key: builtin}) == cls()
     with pytest.raises(ConfigError, match=rf"{key} was removed in rc_bullet 0\.2\.0"):
         from_dict(cls, {key: other})
+
+
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"ppo": {"gamma": -3}}, "PPOConfig.gamma"),
+        ({"ppo": {"clip_range": -1}}, "PPOConfig.clip_range"),
+        ({"ppo": {"max_grad_norm": -1}}, "PPOConfig.max_grad_norm"),
+        ({"ppo": {"gae_lambda": 5}}, "PPOConfig.gae_lambda"),
+        ({"ppo": {"n_envs": 10**6}}, "PPOConfig.n_envs"),
+        ({"ppo": {"net_arch": [10**9]}}, "PPOConfig.net_arch"),
+        ({"seed": 2**40}, "TrainConfig.seed"),
+        ({"env": {"step": 5.0}}, "EnvConfig.step"),
+    ],
+)
+def test_training_values_out_of_range_are_refused_naming_the_key(data, key):
+    from rc_bullet.config import TrainConfig
+
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        from_dict(TrainConfig, data)
+
+
+def test_a_yaml_float_without_a_dot_is_a_number(tmp_path):
+    from rc_bullet.config import TrainConfig
+
+    path = tmp_path / "train.yaml"
+    path.write_text("ppo:\n  learning_rate: 1e-3\n")  # YAML 1.1 reads this as a string
+    assert load_yaml(TrainConfig, path).ppo.learning_rate == 0.001
+    path.write_text("ppo:\n  learning_rate: fast\n")
+    with pytest.raises(ConfigError, match="expected a number, got 'fast'"):
+        load_yaml(TrainConfig, path)

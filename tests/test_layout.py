@@ -46,7 +46,7 @@ HEAVY = {
     "pybullet": {"sim.py"},
     "pinocchio": {"robot.py"},
     "lightgbm": {"gbm.py"},
-    "stable_baselines3": {"train.py", "evaluate.py"},
+    "stable_baselines3": {"train.py", "policy.py", "legacy.py"},
 }
 
 

@@ -65,6 +65,29 @@ def test_the_runtime_imports_no_simulator_and_no_sb3(exported):
     assert out.stdout.strip().endswith("[]"), out.stdout
 
 
+BLOCKER = """
+import importlib.abc, sys
+HEAVY = {"gymnasium", "pybullet", "pybullet_utils", "stable_baselines3", "torch", "pinocchio",
+         "lightgbm", "scipy", "yaml", "trimesh", "yourdfpy", "matplotlib"}
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in HEAVY:
+            raise ModuleNotFoundError(f"No module named {name!r} (blocked)", name=name)
+sys.meta_path.insert(0, Block())
+"""
+
+
+def test_the_runtime_works_where_only_numpy_is_installed(exported):
+    _, npz = exported
+    code = BLOCKER + (
+        "import numpy as np\nfrom rc_bullet.runtime import Recoverer\n"
+        f"r = Recoverer.load({str(npz)!r})\nprint(r.act(np.zeros(r.obs_size)).kind)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() in ("primitive", "option")
+
+
 def test_recoverer_api_and_bad_observations(exported):
     _, npz = exported
     rec = Recoverer.load(npz, task="shelf")

@@ -48,7 +48,7 @@ def test_train_each_method_writes_a_complete_run(datasets, tmp_path, method):
     run = tmp_path / method
     result = train(tiny(datasets, method), run, progress=False)
     assert result["complete"] and result["sim_steps"] >= 256 and is_complete(run)
-    for f in ("config.yaml", "model.zip", "vecnormalize.pkl", "curve.json", "checkpoint"):
+    for f in ("config.yaml", "policy.pth", "normalizer.npz", "curve.json", "checkpoint"):
         assert (run / f).exists(), f
     assert any((run / "tb").rglob("events.*"))
     assert load_yaml(TrainConfig, run / "config.yaml") == tiny(datasets, method)
@@ -192,7 +192,7 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     # the archive (plain files, no models) reports the same tables; --models adds the models
     assert main(["archive", str(root), str(tmp_path / "archive")]) == 0
     arch = tmp_path / "archive"
-    assert not list(arch.rglob("model.zip"))
+    assert not list(arch.rglob("policy.pth"))
     assert (arch / "failures" / "shelf" / "manifest.json").exists()
     write_report(arch, tmp_path / "r3")
     assert (tmp_path / "r3" / "table1.md").read_text() == table

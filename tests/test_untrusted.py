@@ -1,0 +1,181 @@
+"""Files from elsewhere: a run directory never unpickles (a payload planted where a pickle
+used to be never runs), and 0.1.0's pickled runs are refused by name."""
+
+import base64
+import io
+import json
+import os
+import pickle
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+import torch
+
+from rc_bullet.cli import main
+from rc_bullet.config import PPOConfig, TrainConfig
+from rc_bullet.train import train
+
+TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
+
+
+class Payload:
+    """Unpickling this creates the marker file: proof that code ran."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def _zip_with_payload(path, payload: bytes) -> None:
+    """An SB3-style model.zip whose data names a serialized (pickled) entry."""
+    entry = {":type:": "<class 'function'>", ":serialized:": base64.b64encode(payload).decode()}
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("data", json.dumps({"lr_schedule": entry, "policy_class": entry}))
+        z.writestr("policy.pth", b"")
+
+
+def _plant_legacy(directory, marker) -> None:
+    payload = pickle.dumps(Payload(marker))
+    _zip_with_payload(directory / "model.zip", payload)
+    (directory / "vecnormalize.pkl").write_bytes(payload)
+
+
+@pytest.fixture(scope="module")
+def run(datasets, tmp_path_factory):
+    out = tmp_path_factory.mktemp("untrusted") / "run"
+    cfg = TrainConfig(task="shelf", method="rc", failures=str(datasets["shelf"]), timesteps=256,
+                      eval_every=10_000, checkpoint_every=10_000, ppo=TINY)  # fmt: skip
+    train(cfg, out, progress=False)
+    return out
+
+
+def test_the_payload_is_live(tmp_path):
+    # the planted bytes do run code when unpickled: the tests below would see it
+    marker = tmp_path / "ran"
+    pickle.loads(pickle.dumps(Payload(marker)))
+    assert marker.exists()
+
+
+def test_no_command_unpickles_what_a_run_directory_holds(run, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    victim = tmp_path / "victim"
+    shutil.copytree(run, victim)
+    _plant_legacy(victim, marker)
+    _plant_legacy(victim / "checkpoint", marker)
+    commands = [
+        ["evaluate", "--task", "shelf", "--policy", str(victim), "--episodes", "2", "--seed", "1",
+         "--quiet"],
+        ["render", "--task", "shelf", "--policy", str(victim), "--seed", "1", "--out",
+         str(tmp_path / "r.png")],
+        ["export", str(victim), "--out", str(tmp_path / "x.npz")],
+        ["train", "--resume", str(victim), "--timesteps", "400", "--quiet"],
+    ]  # fmt: skip
+    for argv in commands:
+        assert main(argv) == 0, (argv, capsys.readouterr().err)
+        assert not marker.exists(), argv
+
+
+def test_crafted_weights_or_normalisation_are_refused_without_running(run, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    argv = ["evaluate", "--task", "shelf", "--episodes", "1", "--seed", "1", "--quiet"]
+    bad_weights = tmp_path / "w"
+    shutil.copytree(run, bad_weights)
+    buf = io.BytesIO()
+    torch.save({"action_net.weight": Payload(marker)}, buf)  # a torch file that pickles code
+    (bad_weights / "policy.pth").write_bytes(buf.getvalue())
+    assert main([*argv, "--policy", str(bad_weights)]) == 2
+    assert "policy.pth: not a torch state dict of plain tensors" in capsys.readouterr().err
+    bad_norm = tmp_path / "n"
+    shutil.copytree(run, bad_norm)
+    arrays = dict(np.load(run / "normalizer.npz"))
+    arrays["obs_mean"] = np.array([Payload(marker)], dtype=object)
+    np.savez(bad_norm / "normalizer.npz", **arrays)
+    assert main([*argv, "--policy", str(bad_norm)]) == 2
+    assert "normalizer.npz: not a normalisation file" in capsys.readouterr().err
+    assert not marker.exists()
+
+
+def test_a_0_1_0_run_is_refused_by_name_and_converted_only_on_trust(run, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    old = tmp_path / "old"
+    shutil.copytree(run, old)
+    for d in (old, old / "checkpoint"):
+        for name in ("policy.pth", "normalizer.npz", "optimizer.pth"):
+            (d / name).unlink(missing_ok=True)
+        _plant_legacy(d, marker)
+    argv = ["evaluate", "--task", "shelf", "--policy", str(old), "--episodes", "1", "--seed", "1"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "a run of rc_bullet 0.1.0" in err
+    assert f"rc-bullet convert-run {old} --trust-pickle" in err
+    assert main(["convert-run", str(old)]) == 2  # without the flag: nothing is loaded
+    assert "runs any code they hold" in capsys.readouterr().err
+    assert not marker.exists()
+
+
+def test_converting_a_trusted_0_1_0_run_keeps_its_policy_to_the_bit(run, tmp_path):
+    from rc_bullet.evaluate import evaluate
+    from rc_bullet.legacy import convert_run
+    from rc_bullet.policy import load_policy
+
+    policy = load_policy(run)
+    old = tmp_path / "old"
+    shutil.copytree(run, old)
+    (old / "policy.pth").unlink()
+    (old / "normalizer.npz").unlink()
+    policy.model.save(old / "model.zip")  # 0.1.0's format, written by SB3 itself
+    policy.normalizer.save(str(old / "vecnormalize.pkl"))
+    assert convert_run(old, trust_pickle=True) == [old]
+    assert (old / "policy.pth").read_bytes() == (run / "policy.pth").read_bytes()
+    a = evaluate("shelf", [run], 6, seed=3, save=False)["runs"][0]["failures_detail"]
+    b = evaluate("shelf", [old], 6, seed=3, save=False)["runs"][0]["failures_detail"]
+    assert a == b
+
+
+def _mutated(datasets, tmp_path, change):
+    """A copy of the shelf dataset with ``change(manifest, root)`` applied."""
+    root = tmp_path / "ds"
+    shutil.copytree(datasets["shelf"], root)
+    meta = json.loads((root / "manifest.json").read_text())
+    change(meta, root)
+    (root / "manifest.json").write_text(json.dumps(meta))
+    return root
+
+
+def _rec(meta, **fields):
+    meta["records"][0].update(fields)
+
+
+def _link_out(meta, root):
+    outside = root.parent / "elsewhere"
+    shutil.move(root / "failures" / "0000", outside)
+    (root / "failures" / "0000").symlink_to(outside)
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (lambda m, r: _rec(m, id="../../x"), r"records\[0\]\.id: must be a plain name"),
+        (lambda m, r: _rec(m, id="/etc"), r"records\[0\]\.id: must be a plain name"),
+        (lambda m, r: _rec(m, id=7), r"records\[0\]\.id"),
+        (lambda m, r: _rec(m, type="meteor"), r"records\[0\]\.type"),
+        (lambda m, r: m.update(sha256={}), "checksum mismatch"),
+        (lambda m, r: m["sha256"].update({"failures/0000/state.bullet": "../../x"}), "mismatch"),
+        (lambda m, r: m["records"].append(dict(m["records"][0])), "duplicate ids"),
+        (lambda m, r: m["split"].update(test=m["split"]["train"]), "train and test share"),
+        (lambda m, r: m.pop("split"), "split: must map exactly"),
+        (lambda m, r: m.update(records="abc"), "records: must be a non-empty list"),
+        (_link_out, "a link or path out of the dataset"),
+    ],
+)
+def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tmp_path, change,
+                                                                    says):
+    from rc_bullet.discovery import DatasetError, FailureDataset
+
+    root = _mutated(datasets, tmp_path, change)
+    with pytest.raises(DatasetError, match=says):
+        FailureDataset(root)
