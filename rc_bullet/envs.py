@@ -25,7 +25,7 @@ from rc_bullet.skills import PRIMITIVE_NAMES, interpolate, primitive_target, run
 from rc_bullet.snapshot import DiskSnapshot
 from rc_bullet.tasks import Task, make_task
 from rc_bullet.types import RecoveryResult, Transition
-from rc_bullet.vocab import MODES, Mode, Split, TransitionKind
+from rc_bullet.vocab import GRIPPER_MODES, MODES, OPTION_MODES, Mode, Split, TransitionKind
 
 GRIPPER_NAMES = ("open", "close")
 
@@ -52,7 +52,8 @@ class RecoveryMDP:
     """The recovery MDP on a live task, after :meth:`Task.begin_recovery`.
 
     ``mode``: "rc" = 12 primitives then the k nominal options (Discrete(12 + k)); "primitives"
-    = the 12 primitives only (PP); "rlr" = the 12 primitives plus gripper open and close.
+    = the 12 primitives only (PP); "rlr" = the 12 primitives plus gripper open and close;
+    "rc-release" = the 12 primitives, gripper open and close, then the k options.
     ``oracle`` (Lazy RC) may assert an option's success without simulating it;
     ``reward_model`` (PP) rewards each primitive with its bonus. Every transition of the
     recovery problem is here: the envs, training and evaluation all step this class.
@@ -70,10 +71,10 @@ class RecoveryMDP:
             raise ValueError(f"unknown mode {mode!r}; choose one of {MODES}")
         self.task, self.cfg, self.mode = task, cfg or EnvConfig(), mode
         self.oracle, self.reward_model = oracle, reward_model
-        self.n_options = len(task.skill_names) if mode == "rc" else 0
+        self.n_options = len(task.skill_names) if mode in OPTION_MODES else 0
         self.action_names: tuple[str, ...] = (
             *PRIMITIVE_NAMES,
-            *(GRIPPER_NAMES if mode == "rlr" else ()),
+            *(GRIPPER_NAMES if mode in GRIPPER_MODES else ()),
             *(f"option:{s}" for s in task.skill_names[: self.n_options]),
         )
         self.first_option = len(self.action_names) - self.n_options

@@ -31,6 +31,7 @@ from rc_bullet.runtime import (
 from rc_bullet.skills import PRIMITIVE_NAMES, primitive_target
 from rc_bullet.tasks import TASK_CLASSES, make_task
 from rc_bullet.types import Pose
+from rc_bullet.vocab import GRIPPER_MODES
 
 
 def export_policy(run: str | Path, out: str | Path) -> dict[str, Any]:
@@ -76,7 +77,7 @@ def export_policy(run: str | Path, out: str | Path) -> dict[str, Any]:
         "option_names": list(task.skill_names[: mdp.n_options]),
         "action_names": list(mdp.action_names),
         "primitive_names": list(PRIMITIVE_NAMES),
-        "gripper_names": list(GRIPPER_NAMES) if policy.mode == "rlr" else [],
+        "gripper_names": list(GRIPPER_NAMES) if policy.mode in GRIPPER_MODES else [],
         "task_config": to_dict(task.cfg),  # to rebuild the same simulated task
         "env_config": to_dict(cfg.env),
         "max_primitives": mdp.max_primitives,

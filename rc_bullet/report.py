@@ -37,8 +37,14 @@ from rc_bullet.stats import mean_ci, wilson
 from rc_bullet.sweep import wall_times
 from rc_bullet.vocab import METHODS
 
-LABELS = {"rc": "Nom+RC", "lazy-rc": "Nom+Lazy RC", "pp": "Nom+PP", "rlr": "Nom+RLR"}
-COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3"}
+LABELS = {
+    "rc": "Nom+RC",
+    "lazy-rc": "Nom+Lazy RC",
+    "pp": "Nom+PP",
+    "rlr": "Nom+RLR",
+    "rc-release": "Nom+RC-release",
+}
+COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3", "rc-release": "C4"}
 
 
 def _read_json(path: Path) -> Any:

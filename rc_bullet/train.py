@@ -40,7 +40,7 @@ from rc_bullet.lazy import OptionClassifiers, Preconditions
 from rc_bullet.progress import Progress
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES
-from rc_bullet.vocab import METHOD_MODES
+from rc_bullet.vocab import METHOD_MODES, OPTION_MODES
 
 RESULT = "result.json"
 # TrainConfig fields a resume may change: the budget, and what affects speed only
@@ -211,7 +211,7 @@ class Trainer:
             )
 
         self.venv = DummyVecEnv([make(i) for i in range(n_envs)])
-        self.n_options = n_skills if self.mode == "rc" else 0
+        self.n_options = n_skills if self.mode in OPTION_MODES else 0
         self.eval_env = RecoveryEnv(
             cfg.task, self.dataset, "test", self.mode, cfg.env, cfg.max_worlds
         )

@@ -13,15 +13,22 @@ from typing import Literal
 
 TaskName = str  # a registered task (rc_bullet.registration.task_names()), checked on use
 
-Method = Literal["rc", "lazy-rc", "pp", "rlr"]
-"""Training methods: RecoveryChaining, Lazy RC, primitives plus preconditions, RL recovery."""
+Method = Literal["rc", "lazy-rc", "pp", "rlr", "rc-release"]
+"""Training methods: RecoveryChaining, Lazy RC, primitives plus preconditions, RL recovery, and
+RC with the gripper's open and close among its actions (a variant beyond the paper)."""
 METHODS: tuple[Method, ...] = typing.get_args(Method)
 
-Mode = Literal["rc", "primitives", "rlr"]
+Mode = Literal["rc", "primitives", "rlr", "rc-release"]
 """Action spaces of the recovery MDP: primitives and options; primitives only; primitives and
-the gripper."""
+the gripper; primitives, the gripper and options."""
 MODES: tuple[Mode, ...] = typing.get_args(Mode)
-METHOD_MODES: dict[Method, Mode] = {"rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr"}
+METHOD_MODES: dict[Method, Mode] = {
+    "rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr", "rc-release": "rc-release"
+}
+OPTION_MODES: tuple[Mode, ...] = ("rc", "rc-release")
+"""The action spaces that end in the nominal options."""
+GRIPPER_MODES: tuple[Mode, ...] = ("rlr", "rc-release")
+"""The action spaces with the gripper's open and close."""
 
 FailureType = Literal[
     "collision", "collision-slip", "slip", "missed", "dropped", "toppled", "clutter-toppled"
@@ -51,10 +58,12 @@ ObjectRole = Literal["target", "clutter"]
 
 __all__ = [
     "FAILURE_TYPES",
+    "GRIPPER_MODES",
     "METHODS",
     "METHOD_MODES",
     "MODES",
     "OBJECT_SHAPES",
+    "OPTION_MODES",
     "ActionKind",
     "FailureType",
     "Method",
