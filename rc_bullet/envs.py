@@ -66,11 +66,15 @@ class RecoveryMDP:
         mode: Mode = "rc",
         oracle: OptionOracle | None = None,
         reward_model: StateValue | None = None,
+        shaping_gamma: float | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {MODES}")
         self.task, self.cfg, self.mode = task, cfg or EnvConfig(), mode
         self.oracle, self.reward_model = oracle, reward_model
+        # with a gamma, reward_model is a potential (potential-based shaping, Ng et al. 1999:
+        # F = gamma phi(s') - phi(s), phi = 0 after the episode's end), not PP's bonus
+        self.shaping_gamma = shaping_gamma
         self.n_options = len(task.skill_names) if mode in OPTION_MODES else 0
         self.action_names: tuple[str, ...] = (
             *PRIMITIVE_NAMES,
@@ -136,12 +140,22 @@ class RecoveryMDP:
             t = self._simulate(a)
             self.oracle.record(option, start, t.success, t.sim_steps)
             return t
+        if self.reward_model is not None and self.shaping_gamma is not None:
+            phi = self._potential()
+            t = self._simulate(a)
+            phi_next = 0.0 if t.terminated else self._potential()
+            return t._replace(reward=t.reward + self.shaping_gamma * phi_next - phi)
         t = self._simulate(a)
         if self.reward_model is not None and not t.terminated:
             state = self.task.privileged_state(self.observation())
             bonus = np.max(self.reward_model.predict(state))
             t = t._replace(reward=float(np.clip(bonus, 0, 1)))
         return t
+
+    def _potential(self) -> float:
+        assert self.reward_model is not None
+        state = self.task.privileged_state(self.observation())
+        return float(np.clip(np.max(self.reward_model.predict(state)), 0.0, 1.0))
 
     def _count_action(self) -> None:
         self.task.count_action()
@@ -302,6 +316,7 @@ class RecoveryEnv(gym.Env):
         reward_model: StateValue | None = None,
         render_mode: str | None = None,
         shard: tuple[int, int] | None = None,
+        shaping_gamma: float | None = None,
     ) -> None:
         if isinstance(failures, FailureDataset):  # opened (and checksummed) once, shared
             self.dataset, path = failures, failures.path
@@ -322,7 +337,7 @@ class RecoveryEnv(gym.Env):
             raise ValueError(f"{path}: split {split!r} (shard {shard}) holds no failures")
         self._loaded: dict[str, DiskSnapshot] = {}
         self.task = make_task(task, self.dataset.task_config, max_worlds)
-        self.mdp = RecoveryMDP(self.task, cfg, mode, oracle, reward_model)
+        self.mdp = RecoveryMDP(self.task, cfg, mode, oracle, reward_model, shaping_gamma)
         self.render_mode = render_mode
         self.action_space = gym.spaces.Discrete(self.mdp.n_actions)
         self.observation_space = gym.spaces.Box(

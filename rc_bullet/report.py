@@ -43,8 +43,16 @@ LABELS = {
     "pp": "Nom+PP",
     "rlr": "Nom+RLR",
     "rc-release": "Nom+RC-release",
+    "rc-shaped": "Nom+RC-shaped",
 }
-COLORS = {"rc": "C0", "lazy-rc": "C1", "pp": "C2", "rlr": "C3", "rc-release": "C4"}
+COLORS = {
+    "rc": "C0",
+    "lazy-rc": "C1",
+    "pp": "C2",
+    "rlr": "C3",
+    "rc-release": "C4",
+    "rc-shaped": "C5",
+}
 
 
 def _read_json(path: Path) -> Any:

@@ -182,7 +182,7 @@ class Trainer:
         if cfg.method == "lazy-rc":
             rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(1,)))
             self.oracle = OptionClassifiers(n_skills, cfg.lazy, rng, seed=cfg.seed)
-        if cfg.method == "pp":
+        if cfg.method in ("pp", "rc-shaped"):
             pre_dir = self.out / "preconditions"
             if pre_dir.exists():
                 self.preconditions = Preconditions.load(pre_dir, n_skills)
@@ -207,6 +207,7 @@ class Trainer:
                 max_worlds=cfg.max_worlds,
                 oracle=self.oracle,
                 reward_model=self.preconditions,
+                shaping_gamma=cfg.ppo.gamma if cfg.method == "rc-shaped" else None,
                 shard=(i, n_envs) if n_train >= n_envs else None,
             )
 
@@ -250,7 +251,8 @@ class Trainer:
     def score(self) -> None:
         """One learning-curve point: deterministic recovery success on the test split."""
         t = time.perf_counter()
-        policy = Policy(self.out, self.cfg, self.model, self.vn, self.preconditions)
+        finisher_models = self.preconditions if self.cfg.method == "pp" else None
+        policy = Policy(self.out, self.cfg, self.model, self.vn, finisher_models)
         rate, steps = score_records(self.eval_env, policy.act, policy.finisher())
         self.curve_s += time.perf_counter() - t
         self.curve.append({"sim_steps": self.sim_steps, "test_success": rate, "eval_steps": steps})

@@ -13,7 +13,7 @@ from typing import Literal
 
 TaskName = str  # a registered task (rc_bullet.registration.task_names()), checked on use
 
-Method = Literal["rc", "lazy-rc", "pp", "rlr", "rc-release"]
+Method = Literal["rc", "lazy-rc", "pp", "rlr", "rc-release", "rc-shaped"]
 """Training methods: RecoveryChaining, Lazy RC, primitives plus preconditions, RL recovery, and
 RC with the gripper's open and close among its actions (a variant beyond the paper)."""
 METHODS: tuple[Method, ...] = typing.get_args(Method)
@@ -23,7 +23,12 @@ Mode = Literal["rc", "primitives", "rlr", "rc-release"]
 the gripper; primitives, the gripper and options."""
 MODES: tuple[Mode, ...] = typing.get_args(Mode)
 METHOD_MODES: dict[Method, Mode] = {
-    "rc": "rc", "lazy-rc": "rc", "pp": "primitives", "rlr": "rlr", "rc-release": "rc-release"
+    "rc": "rc",
+    "lazy-rc": "rc",
+    "pp": "primitives",
+    "rlr": "rlr",
+    "rc-release": "rc-release",
+    "rc-shaped": "rc",
 }
 OPTION_MODES: tuple[Mode, ...] = ("rc", "rc-release")
 """The action spaces that end in the nominal options."""
