@@ -122,3 +122,15 @@ def test_a_task_registered_by_another_package_is_known_to_the_cli(tmp_path):
     assert r.returncode == 2 and "invalid choice: 'tall-stack'" in r.stderr
     r = _run("--import", "no_such_module", "config", "--task", "shelf", env=env)
     assert r.returncode != 0 and "No module named 'no_such_module'" in r.stderr
+
+
+@pytest.mark.parametrize("of", ["train", "task"])
+def test_config_prints_what_its_flag_reads_back_unchanged(of, tmp_path, capsys):
+    flag = "--config" if of == "train" else "--task-config"
+    argv = ["config", "--task", "cluttered-shelf", "--of", of]
+    assert main(argv) == 0
+    first = capsys.readouterr().out
+    assert "force_threshold: 30.0" in first or "eval_every: 20000" in first  # defaults in force
+    (tmp_path / "c.yaml").write_text(first)
+    assert main([*argv, flag, str(tmp_path / "c.yaml")]) == 0
+    assert capsys.readouterr().out == first

@@ -221,7 +221,7 @@ def test_a_copied_env_is_independent_and_in_the_same_state(task, datasets):
     ref.close()
 
 
-@pytest.mark.parametrize("task", ["shelf", "pick-place"])
+@pytest.mark.parametrize("task", list(ENV_IDS))
 def test_an_env_pickled_into_another_process_continues_the_same(task, datasets):
     import multiprocessing
     import pickle
