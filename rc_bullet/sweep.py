@@ -237,9 +237,12 @@ def sweep(
         _run_local(pool, disc, jobs, tasks, episodes, eval_seed, root, timesteps, tally, say,
                    show_bar, poll_s)  # fmt: skip
     except BaseException:  # Ctrl-C: stop the workers; finished runs are on disk, the rest resume
-        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for proc in procs:
             proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.join(timeout=10)
+        pool.shutdown(wait=True, cancel_futures=True)  # releases the pool's semaphores
         raise
     pool.shutdown()
     return tally.finish()
