@@ -32,6 +32,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import stat
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +49,25 @@ _CHECKSUM = "sha256"
 
 
 class ExportError(ValueError):
-    """An export file is unreadable, altered, or for another task or task version."""
+    """An export file is unreadable, altered, malformed, or for another task or task version;
+    the one line names the field."""
+
+
+# what :meth:`Recoverer.load` accepts (an export outside them is refused, naming the field)
+MAX_FILE_BYTES = 64 * 2**20  # the file on disk
+MAX_ARRAY_BYTES = 64 * 2**20  # one array, as declared before anything is decompressed
+MAX_TOTAL_BYTES = 256 * 2**20  # all arrays together, as declared
+MAX_LAYERS = 8
+MAX_PRIMITIVES = 1000  # a recovery's primitive budget
+MAX_TRANSLATION_M = 0.1  # one primitive's TCP translation
+MAX_ROTATION_RAD = math.pi  # one primitive's TCP rotation
+MAX_DURATION_S = 10.0  # one primitive's duration
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "task": str, "task_version": int, "method": str, "observation_fields": list,
+    "option_names": list, "action_names": list, "primitive_names": list, "gripper_names": list,
+    "max_primitives": int, "primitive_duration_s": (int, float), "hidden_layers": int,
+    "activation": str, "obs_epsilon": (int, float), "obs_clip": (int, float),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -110,6 +130,8 @@ class Recoverer:
     """
 
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        _check_meta(meta)
+        _check_arrays(arrays, meta)
         self.meta = meta
         self.task: str = meta["task"]
         self.task_version: int = int(meta["task_version"])
@@ -153,6 +175,7 @@ class Recoverer:
     ) -> Recoverer:
         """Read and check an export; ``task`` / ``task_version``, when given, must match."""
         path = Path(path)
+        _check_container(path)
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
@@ -165,7 +188,12 @@ class Recoverer:
             raise ExportError(f"{path}: not an rc_bullet policy export (no checksum)")
         if str(arrays[_CHECKSUM]) != export_digest(arrays):
             raise ExportError(f"{path}: checksum mismatch (truncated or altered)")
-        meta = json.loads(str(arrays[_META]))
+        try:
+            meta = json.loads(str(arrays[_META]))
+        except (ValueError, RecursionError) as e:
+            raise ExportError(f"{path}: {_META} is not valid JSON ({e})") from None
+        if not isinstance(meta, dict):
+            raise ExportError(f"{path}: {_META} must be a JSON object")
         if meta.get("format_version") != EXPORT_FORMAT:
             raise ExportError(f"{path}: export format {meta.get('format_version')} unsupported")
         if task is not None and meta["task"] != task:
@@ -175,7 +203,12 @@ class Recoverer:
                 f"{path}: exported for {meta['task']} version {meta['task_version']}, this "
                 f"needs version {task_version}; export a policy trained on the current task"
             )
-        return cls(arrays, meta)
+        try:
+            return cls(arrays, meta)
+        except ExportError as e:
+            raise ExportError(f"{path}: {e}") from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+            raise ExportError(f"{path}: malformed export ({type(e).__name__}: {e})") from None
 
     def reset(self) -> None:
         """Start a new recovery (a failure was just detected): the primitive budget refills."""
@@ -238,6 +271,99 @@ class Recoverer:
                 duration_s=self.primitive_duration_s,
             )
         return RecoveryAction(index, name, "gripper", gripper=self.gripper_names[index - n_prim])
+
+
+def _check_container(path: Path) -> None:
+    """A regular file of a sane size whose arrays declare sane sizes: nothing is
+    decompressed (no zip bomb) and nothing blocks (no FIFO) before this holds."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise ExportError(f"{path}: no such export file") from None
+    except OSError as e:
+        raise ExportError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ExportError(f"{path}: not a regular file")
+    if st.st_size > MAX_FILE_BYTES:
+        raise ExportError(f"{path}: {st.st_size} bytes, more than an export's {MAX_FILE_BYTES}")
+    try:
+        with zipfile.ZipFile(path) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as e:
+        raise ExportError(f"{path}: truncated or corrupt, not a readable export ({e})") from None
+    for info in infos:
+        if not info.filename.endswith(".npy") or info.file_size > MAX_ARRAY_BYTES:
+            raise ExportError(
+                f"{path}: member {info.filename!r} ({info.file_size} bytes declared) is not an "
+                f"array of at most {MAX_ARRAY_BYTES} bytes"
+            )
+    if sum(i.file_size for i in infos) > MAX_TOTAL_BYTES:
+        raise ExportError(f"{path}: its arrays declare more than {MAX_TOTAL_BYTES} bytes")
+
+
+def _check_meta(meta: dict[str, Any]) -> None:
+    for key, kind in _META_TYPES.items():
+        value = meta.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ExportError(f"meta.{key}: missing or not a {kind}")
+    for key in ("option_names", "action_names", "primitive_names", "gripper_names"):
+        if not all(isinstance(x, str) for x in meta[key]):
+            raise ExportError(f"meta.{key}: must be a list of names")
+    fields = meta["observation_fields"]
+    if not fields or not all(
+        isinstance(f, list) and len(f) == 3 and isinstance(f[0], str)
+        and isinstance(f[1], int) and not isinstance(f[1], bool) and 1 <= f[1] <= 10_000
+        for f in fields
+    ):  # fmt: skip
+        raise ExportError("meta.observation_fields: must be [name, size >= 1, unit] each")
+    n = len(meta["primitive_names"]) + len(meta["gripper_names"]) + len(meta["option_names"])
+    if n != len(meta["action_names"]) or len(meta["gripper_names"]) not in (0, 2):
+        raise ExportError(
+            f"meta.action_names: {len(meta['action_names'])} names, but primitives, gripper "
+            f"and options make {n}"
+        )
+    checks = {
+        "max_primitives": 1 <= meta["max_primitives"] <= MAX_PRIMITIVES,
+        "primitive_duration_s": 0 < meta["primitive_duration_s"] <= MAX_DURATION_S,
+        "hidden_layers": 1 <= meta["hidden_layers"] <= MAX_LAYERS,
+        "activation": meta["activation"] in ("tanh", "relu"),
+        "obs_epsilon": 0 < meta["obs_epsilon"] < 1,
+        "obs_clip": 0 < meta["obs_clip"] <= 1e6,
+    }
+    for key, ok in checks.items():
+        if not ok:
+            raise ExportError(f"meta.{key}: {meta[key]!r} is out of range")
+
+
+def _check_arrays(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    n_layers, n_obs = meta["hidden_layers"], sum(f[1] for f in meta["observation_fields"])
+    names = ["obs_mean", "obs_var", "action_w", "action_b", "primitive_translation",
+             "primitive_rotation"] + [f"pi_{k}{i}" for i in range(n_layers) for k in "wb"]
+    for name in names:  # fmt: skip
+        a = arrays.get(name)
+        if a is None or a.dtype.kind != "f":
+            raise ExportError(f"array {name}: missing or not floating point")
+        if not np.all(np.isfinite(a)):
+            raise ExportError(f"array {name}: not finite")
+    if arrays["obs_var"].shape != (n_obs,) or np.any(arrays["obs_var"] < 0):
+        raise ExportError(f"array obs_var: must be {n_obs} variances >= 0")
+    width = n_obs
+    for i in range(n_layers):
+        w, b = arrays[f"pi_w{i}"], arrays[f"pi_b{i}"]
+        if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],):
+            raise ExportError(f"array pi_w{i}: shape {w.shape} does not follow layer {i - 1}")
+        width = w.shape[0]
+    head, bias = arrays["action_w"], arrays["action_b"]
+    n_actions = len(meta["action_names"])
+    if head.shape != (n_actions, width) or bias.shape != (n_actions,):
+        raise ExportError(f"array action_w: shape {head.shape}, need ({n_actions}, {width})")
+    for name, bound in (("primitive_translation", MAX_TRANSLATION_M),
+                        ("primitive_rotation", MAX_ROTATION_RAD)):  # fmt: skip
+        a = arrays[name]
+        if a.shape != (len(meta["primitive_names"]), 3):
+            raise ExportError(f"array {name}: shape {a.shape}, need one 3-vector a primitive")
+        if np.any(np.linalg.norm(a, axis=1) > bound + 1e-9):
+            raise ExportError(f"array {name}: a primitive moves more than {bound} per step")
 
 
 def rotation_vector(quat: np.ndarray) -> np.ndarray:

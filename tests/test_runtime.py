@@ -149,3 +149,67 @@ def test_an_rc_release_run_exports_its_gripper_and_options(datasets, tmp_path):
     dep = _deploy_module().deploy(str(tmp_path / "rel.npz"), 6, 3)
     assert dep["failures_detail"] == ev["runs"][0]["failures_detail"]
 
+
+def _resigned(npz, tmp_path, change, name="bad.npz"):
+    """A copy of the export with ``change(arrays, meta)`` applied and the checksum recomputed
+    (a crafted file: a checksum is integrity, not authenticity)."""
+    from rc_bullet.runtime import export_digest
+
+    with np.load(npz, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta_json"]))
+    change(arrays, meta)
+    arrays["meta_json"] = np.array(json.dumps(meta))
+    arrays["sha256"] = np.array(export_digest(arrays))
+    out = tmp_path / name
+    np.savez(out, **arrays)
+    return out
+
+
+def _set(key, value):
+    return lambda a, m: m.__setitem__(key, value)
+
+
+def _arr(key, fn):
+    return lambda a, m: a.__setitem__(key, fn(a[key]))
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (_arr("pi_w0", lambda w: np.where(np.arange(w.size).reshape(w.shape) == 0, np.nan, w)),
+         "array pi_w0: not finite"),
+        (_arr("obs_var", lambda v: -np.abs(v) - 1), "array obs_var: must be"),
+        (_arr("primitive_translation", lambda t: t * 10_000), "moves more than 0.1"),
+        (_set("primitive_duration_s", -0.5), "meta.primitive_duration_s"),
+        (_set("primitive_duration_s", float("nan")), "meta.primitive_duration_s"),
+        (_set("max_primitives", 10**12), "meta.max_primitives"),
+        (lambda a, m: m["option_names"].append("Extra"), "meta.action_names"),
+        (_set("observation_fields", "abc"), "meta.observation_fields"),
+        (_set("hidden_layers", 3), "array pi_w2: missing"),
+        (_arr("action_w", lambda w: w.astype(np.int64)), "array action_w: missing or not floating"),
+        (lambda a, m: m.pop("task"), "meta.task"),
+    ],
+)  # fmt: skip
+def test_a_crafted_export_is_refused_whole_naming_the_field(exported, tmp_path, change, says):
+    _, npz = exported
+    with pytest.raises(ExportError, match=says.replace(".", r"\.").replace("(", r"\(")):
+        Recoverer.load(_resigned(npz, tmp_path, change))
+
+
+def test_an_export_bomb_or_a_fifo_is_refused_before_anything_is_read(tmp_path):
+    import os
+
+    bomb = tmp_path / "bomb.npz"
+    np.savez_compressed(bomb, big=np.zeros(80 * 2**20, np.uint8))  # 80 MB of zeros
+    assert bomb.stat().st_size < 2**20
+    with pytest.raises(ExportError, match="bytes declared"):
+        Recoverer.load(bomb)
+    fifo = tmp_path / "fifo.npz"
+    os.mkfifo(fifo)
+    with pytest.raises(ExportError, match="not a regular file"):
+        Recoverer.load(fifo)
+    (tmp_path / "junk.npz").write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(ExportError, match="truncated or corrupt"):
+        Recoverer.load(tmp_path / "junk.npz")
+

@@ -179,3 +179,14 @@ def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tm
     root = _mutated(datasets, tmp_path, change)
     with pytest.raises(DatasetError, match=says):
         FailureDataset(root)
+
+
+def test_export_refuses_a_run_with_non_finite_weights(run, tmp_path, capsys):
+    bad = tmp_path / "nan"
+    shutil.copytree(run, bad)
+    weights = torch.load(bad / "policy.pth", weights_only=True)
+    weights["action_net.bias"][0] = float("nan")
+    torch.save(weights, bad / "policy.pth")
+    assert main(["export", str(bad), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "non-finite values in ['action_b']" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
