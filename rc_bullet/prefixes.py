@@ -17,6 +17,7 @@ the same cache at once, the first rename wins and the other loads it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import warnings
 from collections.abc import Callable, Iterator
@@ -85,6 +86,11 @@ def prefix_dir_name(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -
     return f"{task_name}-v{version}-seed{seed}-n{episodes}-{digest}"
 
 
+def outcomes_digest(rows: list[Any]) -> str:
+    """SHA-256 of a cache's per-episode outcomes (their noise seeds and snapshot names)."""
+    return hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest()
+
+
 def _differences(have: Any, want: Any, where: str = "", limit: int = 5) -> list[str]:
     """Where two JSON values differ, as "dotted.key: cache X, needed Y" (at most ``limit``)."""
     if isinstance(have, dict) and isinstance(want, dict):
@@ -140,9 +146,21 @@ class NominalPrefixes:
                 " outcomes may differ from simulating the episodes with this install",
                 stacklevel=2,
             )
-        rows = meta["outcomes"]
-        if len(rows) != episodes:
-            raise PrefixError(f"{self.path}: {len(rows)} episodes recorded, {episodes} expected")
+        rows = meta.get("outcomes")
+        if not isinstance(rows, list) or len(rows) != episodes:
+            n = len(rows) if isinstance(rows, list) else rows
+            raise PrefixError(f"{self.path}: {n} episodes recorded, {episodes} expected")
+        if meta.get("outcomes_sha256") != outcomes_digest(rows):
+            raise PrefixError(
+                f"{self.path / 'manifest.json'}: outcomes do not match their checksum "
+                "(altered, or built before 0.2.0): delete the cache to simulate it again"
+            )
+        for i, r in enumerate(rows):
+            snap = r.get("snapshot") if isinstance(r, dict) else None
+            if not isinstance(r, dict) or not isinstance(r.get("outcome"), str) or (
+                snap is not None and (snap != f"failures/{i:04d}" or "noise_seed" not in r)
+            ):
+                raise PrefixError(f"{self.path / 'manifest.json'}: outcomes[{i}] is malformed")
         self.prefixes = [
             Prefix(
                 i,
@@ -190,6 +208,7 @@ def nominal_prefixes(
                     "format_version": PREFIX_FORMAT,
                     **prefix_key(task_name, cfg, seed, episodes),
                     "outcomes": rows,
+                    "outcomes_sha256": outcomes_digest(rows),
                     "software": versions(),
                     "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
                 }

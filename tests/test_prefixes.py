@@ -97,3 +97,22 @@ def test_cache_names_differ_with_the_settings():
     assert a != prefix_dir_name("shelf", TaskConfig(), 2, 200)
     assert a != prefix_dir_name("shelf", TaskConfig(), 1, 100)
     assert a != prefix_dir_name("pick-place", TaskConfig(), 1, 200)
+
+
+def test_a_cache_whose_outcomes_were_edited_is_refused(run, tmp_path):
+    # editing the outcomes to "success" would otherwise write Nom 100 % into eval.json
+    cache = tmp_path / "prefixes"
+    evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
+    path = cache / "manifest.json"
+    meta = json.loads(path.read_text())
+    meta["outcomes"] = [{"outcome": "success"} for _ in meta["outcomes"]]
+    path.write_text(json.dumps(meta))
+    with pytest.raises(PrefixError, match="outcomes do not match their checksum"):
+        evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
+    from rc_bullet.prefixes import outcomes_digest
+
+    meta["outcomes"][0] = {"outcome": "collision", "noise_seed": 1, "snapshot": "../../x"}
+    meta["outcomes_sha256"] = outcomes_digest(meta["outcomes"])  # re-signed: still confined
+    path.write_text(json.dumps(meta))
+    with pytest.raises(PrefixError, match=r"outcomes\[0\] is malformed"):
+        evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
