@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import subprocess
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -334,6 +335,44 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
     return meta
 
 
+_CHILD = """
+import sys
+from rc_bullet.discovery import FailureDataset
+from rc_bullet.tasks import make_task
+ds = FailureDataset(sys.argv[1])
+task = make_task(ds.task_name, ds.task_config)
+for rec in ds.records:
+    print("rc_bullet-check: record", rec.id, flush=True)
+    task.restore(rec.load())
+print("rc_bullet-check: ok", flush=True)
+"""
+
+
+def check_states(ds: FailureDataset) -> None:
+    """Restore every record's state once in a child process before any restores in this one:
+    PyBullet parses ``.bullet`` files in C, and a crafted one (re-signed, so its checksum
+    holds) can crash the process that parses it. A crash or an error there is a
+    :class:`DatasetError` naming the record's state file; a dataset that passed is
+    remembered by its digest (which covers every state file's bytes) in :func:`cache_dir`."""
+    marker = cache_dir() / "checked" / ds.digest
+    if marker.exists():
+        return
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(ds.path)], capture_output=True, text=True
+    )
+    said = [x.split()[-1] for x in proc.stdout.splitlines() if x.startswith("rc_bullet-check:")]
+    if proc.returncode != 0 or said[-1:] != ["ok"]:
+        record = said[-1] if said and said[-1] != "ok" else "?"
+        if proc.returncode < 0:
+            how = f"crashed the check process (signal {-proc.returncode})"
+        else:
+            how = "failed: " + ((proc.stderr.strip().splitlines() or ["no output"])[-1])
+        where = ds.path / "failures" / record / "state.bullet"
+        raise DatasetError(f"{where}: restoring it {how}; the dataset is not used")
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.write_text(f"{ds.path}\n")
+
+
 def verify(path: str | Path) -> dict[str, Any]:
     """Restore every record in a fresh task and compare with its saved state.
 
@@ -341,6 +380,7 @@ def verify(path: str | Path) -> dict[str, Any]:
     that came back bit-exact (physics and Python-side state). Never writes into ``path``.
     """
     ds = FailureDataset(path)
+    check_states(ds)  # a state that would crash this process is named, not parsed here
     task = make_task(ds.task_name, ds.task_config)
     restored, worst = 0, 0.0
     try:
@@ -410,6 +450,7 @@ __all__ = [
     "FailureDataset",
     "FailureRecord",
     "cache_dir",
+    "check_states",
     "default_failures",
     "discover",
     "verify",

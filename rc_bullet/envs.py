@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from rc_bullet.config import EnvConfig
-from rc_bullet.discovery import FailureDataset, FailureRecord, default_failures
+from rc_bullet.discovery import FailureDataset, FailureRecord, check_states, default_failures
 from rc_bullet.registration import ENV_IDS
 from rc_bullet.skills import PRIMITIVE_NAMES, interpolate, primitive_target, run_plan
 from rc_bullet.snapshot import DiskSnapshot, load_snapshot
@@ -331,6 +331,7 @@ class RecoveryEnv(gym.Env):
         else:
             path = Path(failures) if failures is not None else default_failures(task)
             self.dataset = FailureDataset(path)
+            check_states(self.dataset)  # before this process parses any of its states
         if self.dataset.task_name != task:
             raise ValueError(
                 f"{path} is a {self.dataset.task_name!r} failure dataset, not {task!r}"

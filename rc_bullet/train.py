@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 from rc_bullet import rundir
 from rc_bullet.config import TrainConfig
-from rc_bullet.discovery import FailureDataset
+from rc_bullet.discovery import FailureDataset, check_states
 from rc_bullet.envs import RecoveryEnv
 from rc_bullet.episodes import LAZY, stream_rng
 from rc_bullet.evaluate import score_records
@@ -130,6 +130,7 @@ class Trainer:
         self.cfg, self.out = cfg, Path(out)
         self.progress = progress
         self.dataset = FailureDataset(cfg.failures)
+        check_states(self.dataset)  # before this process parses any of its states
         if self.dataset.task_name != cfg.task:
             raise ValueError(
                 f"{cfg.failures} is a {self.dataset.task_name!r} dataset, not {cfg.task!r}"

@@ -190,3 +190,70 @@ def test_export_refuses_a_run_with_non_finite_weights(run, tmp_path, capsys):
     assert main(["export", str(bad), "--out", str(tmp_path / "x.npz")]) == 2
     assert "non-finite values in ['action_b']" in capsys.readouterr().err
     assert not (tmp_path / "x.npz").exists()
+
+
+def _mutate_state(root, rng, record="0000"):
+    """Flip a few bytes of a record's state.bullet and re-sign it (snapshot.json and the
+    dataset manifest), as a reviewer with a crafted file would."""
+    import hashlib
+
+    state = root / "failures" / record / "state.bullet"
+    data = bytearray(state.read_bytes())
+    for i in rng.integers(0, len(data), int(rng.integers(1, 9))):
+        data[i] = int(rng.integers(0, 256))
+    if rng.random() < 0.3:
+        data = data[: int(rng.integers(1, len(data)))]  # truncated too
+    state.write_bytes(bytes(data))
+    digest = hashlib.sha256(bytes(data)).hexdigest()
+    snap_meta = root / "failures" / record / "snapshot.json"
+    meta = json.loads(snap_meta.read_text())
+    meta["sha256"]["state.bullet"] = digest
+    snap_meta.write_text(json.dumps(meta, sort_keys=True, indent=1))
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest["sha256"][f"failures/{record}/state.bullet"] = digest
+    manifest["sha256"][f"failures/{record}/snapshot.json"] = hashlib.sha256(
+        snap_meta.read_bytes()
+    ).hexdigest()
+    (root / "manifest.json").write_text(json.dumps(manifest))
+
+
+def _verify_and_train(root, tmp_path, k):
+    """Exit codes and stderr of ``failures verify`` and ``train`` on ``root``, in their own
+    processes (a crash there would show as a negative exit code)."""
+    import subprocess
+    import sys
+
+    out = []
+    for argv in (["failures", "verify", str(root)],
+                 ["train", "--task", "shelf", "--failures", str(root), "--timesteps", "60",
+                  "--out", str(tmp_path / f"run{k}"), "--quiet"]):  # fmt: skip
+        r = subprocess.run([sys.executable, "-m", "rc_bullet", *argv], capture_output=True,
+                           text=True, timeout=600)  # fmt: skip
+        out.append((r.returncode, r.stderr))
+    return out
+
+
+def _check_mutations(datasets, tmp_path, n, seed) -> int:
+    """Mutate ``n`` copies; returns how many crashes the check process caught."""
+    rng = np.random.default_rng(seed)
+    caught = 0
+    for k in range(n):
+        root = tmp_path / f"ds{k}"
+        shutil.copytree(datasets["shelf"], root)
+        _mutate_state(root, rng)
+        for code, err in _verify_and_train(root, tmp_path, k):
+            assert code >= 0, f"mutation {k}: died by signal {-code}"
+            if code != 0:  # a bad file is named; a harmless mutation may pass
+                assert "failures/0000/state.bullet" in err, err
+                caught += "crashed the check process" in err
+    return caught
+
+
+def test_a_crafted_state_file_never_crashes_verify_or_train(datasets, tmp_path):
+    # these mutations include states PyBullet segfaults on (signal 11 in the check process)
+    assert _check_mutations(datasets, tmp_path, 3, seed=5) >= 1
+
+
+@pytest.mark.slow
+def test_forty_crafted_state_files_never_crash_verify_or_train(datasets, tmp_path):
+    assert _check_mutations(datasets, tmp_path, 40, seed=1) >= 1
