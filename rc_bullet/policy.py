@@ -120,16 +120,17 @@ def _load_tensors(path: Path) -> Any:
 def load_weights(model: PPO, directory: Path, optimizer: bool = False) -> None:
     """Put ``directory``'s weights (and optimizer state) into ``model``, whose architecture
     the run's config built; a mismatch is a :class:`PolicyFileError` naming the file."""
-    for name, target in ((rundir.MODEL, model.policy),) + (
-        ((rundir.OPTIMIZER, model.policy.optimizer),) if optimizer else ()
-    ):
-        state = _load_tensors(directory / name)
-        try:
-            target.load_state_dict(state)
-        except (RuntimeError, KeyError, ValueError, TypeError) as e:
-            raise PolicyFileError(
-                f"{directory / name}: does not fit the run's model ({e})"
-            ) from None
+    _put(model.policy, _load_tensors(directory / rundir.MODEL), directory / rundir.MODEL)
+    if optimizer:
+        path = directory / rundir.OPTIMIZER
+        _put(model.policy.optimizer, _load_tensors(path), path)
+
+
+def _put(target: Any, state: Any, path: Path) -> None:
+    try:
+        target.load_state_dict(state)
+    except (RuntimeError, KeyError, ValueError, TypeError) as e:
+        raise PolicyFileError(f"{path}: does not fit the run's model ({e})") from None
 
 
 def load_normalizer(directory: Path, venv: VecEnv, obs_size: int) -> VecNormalize:
@@ -230,7 +231,7 @@ def load_policy(run: str | Path, directory: str | Path | None = None) -> Policy:
     with warnings.catch_warnings():  # the one-env rollout buffer's size: no training here
         warnings.simplefilter("ignore", UserWarning)
         model = make_ppo(cfg, venv)
-    load_weights(model, where)
+    _put(model.policy, weights, where / rundir.MODEL)  # read once, above
     normalizer = load_normalizer(where, venv, n_obs)
     normalizer.training, normalizer.norm_reward = False, False
     pre = None

@@ -17,7 +17,6 @@ the same cache at once, the first rename wins and the other loads it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import warnings
 from collections.abc import Callable, Iterator
@@ -88,7 +87,7 @@ def prefix_dir_name(task_name: str, cfg: TaskConfig, seed: int, episodes: int) -
 
 def outcomes_digest(rows: list[Any]) -> str:
     """SHA-256 of a cache's per-episode outcomes (their noise seeds and snapshot names)."""
-    return hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest()
+    return json_digest(rows, 64)
 
 
 def _differences(have: Any, want: Any, where: str = "", limit: int = 5) -> list[str]:
