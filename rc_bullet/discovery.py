@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -33,16 +32,25 @@ from rc_bullet.config import TaskConfig
 from rc_bullet.episodes import SPLIT, episode_rng, stream_rng
 from rc_bullet.files import (
     assembled_dir,
+    check_files,
     fsync_files,
     json_digest,
     locked,
+    manifest_digest,
     read_checked_manifest,
     sha256_file,
 )
 from rc_bullet.schema import from_dict, to_dict
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
-from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot, max_state_difference
+from rc_bullet.snapshot import (
+    SNAPSHOT_FILES,
+    DiskSnapshot,
+    SnapshotError,
+    check_restores,
+    load_snapshot,
+    max_state_difference,
+)
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES, Task, TaskVersionError, check_task_version, make_task
 from rc_bullet.vocab import FAILURE_TYPES
@@ -246,9 +254,12 @@ class FailureDataset:
 
     @property
     def digest(self) -> str:
-        """A short name of the dataset's contents (every file's checksum): runs trained on it
-        record it, so a report can tell datasets apart after the files are gone."""
-        return json_digest(self.manifest["sha256"], 16)
+        """A short name of the dataset's contents: its whole manifest (records, split, task
+        config, every file's checksum; not the informational ``software``), so it changes
+        whenever any of them does. Runs trained on it record it, so a report can tell
+        datasets apart after the files are gone. (0.2.0 and earlier hashed the checksums
+        alone.)"""
+        return manifest_digest(self.manifest)
 
     def __len__(self) -> int:
         return len(self.records)
@@ -267,10 +278,7 @@ class FailureDataset:
             return {k: z[k] for k in z.files}
 
 
-RECORD_FILES = (
-    "scene.json", "state.bullet", "python_state.json", "snapshot.json", "record.json",
-    "state.npz",
-)  # fmt: skip
+RECORD_FILES = (*SNAPSHOT_FILES, "record.json", "state.npz")
 _ID = re.compile(r"[0-9A-Za-z_-]{1,64}")
 
 
@@ -316,61 +324,34 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
         raise bad(
             "split", f"train and test share {sorted(set(split['train']) & set(split['test']))}"
         )
-    sums = meta.get("sha256")
-    if not isinstance(sums, dict):
-        raise bad("sha256", "must map every file to its digest")
     if not isinstance(meta.get("task_config"), dict) or not isinstance(meta.get("task"), str):
         raise bad("task, task_config", "missing")
-    root = path.resolve()
     files = ["trajectories.npz", *(f"failures/{i}/{f}" for i in ids for f in RECORD_FILES)]
-    for rel in files:
-        fp = path / rel
-        if fp.is_symlink() or not fp.resolve().is_relative_to(root):
-            raise DatasetError(f"{fp}: a link or path out of the dataset")
-        if not fp.is_file():
-            raise DatasetError(f"{fp}: missing")
-        digest = sums.get(rel)
-        if not isinstance(digest, str) or sha256_file(fp) != digest:
-            raise DatasetError(f"{fp}: checksum mismatch (truncated or altered)")
+    check_files(path, files, meta.get("sha256"), DatasetError, "dataset")
+    for i, r in enumerate(records):  # each agrees with the record file it summarises
+        rec_file = path / "failures" / r["id"] / "record.json"
+        try:
+            rec = json.loads(rec_file.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise DatasetError(f"{rec_file}: corrupt ({e})") from None
+        for key in ("id", "type", "skill"):
+            if not isinstance(rec, dict) or rec.get(key) != r[key]:
+                raise bad(f"records[{i}].{key}", f"differs from {rec_file}")
     return meta
 
 
-_CHILD = """
-import sys
-from rc_bullet.discovery import FailureDataset
-from rc_bullet.tasks import make_task
-ds = FailureDataset(sys.argv[1])
-task = make_task(ds.task_name, ds.task_config)
-for rec in ds.records:
-    print("rc_bullet-check: record", rec.id, flush=True)
-    task.restore(rec.load())
-print("rc_bullet-check: ok", flush=True)
-"""
-
-
 def check_states(ds: FailureDataset) -> None:
-    """Restore every record's state once in a child process before any restores in this one:
-    PyBullet parses ``.bullet`` files in C, and a crafted one (re-signed, so its checksum
-    holds) can crash the process that parses it. A crash or an error there is a
-    :class:`DatasetError` naming the record's state file; a dataset that passed is
-    remembered by its digest (which covers every state file's bytes) in :func:`cache_dir`."""
-    marker = cache_dir() / "checked" / ds.digest
-    if marker.exists():
-        return
-    proc = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(ds.path)], capture_output=True, text=True
+    """Restore every record's state once in a child process before any restores in this one
+    (:func:`rc_bullet.snapshot.check_restores`): a crafted state file that crashes PyBullet
+    is a :class:`DatasetError` naming it. A dataset that passed is remembered by its digest
+    in :func:`cache_dir`."""
+    check_restores(
+        ds.task_name,
+        ds.manifest["task_config"],
+        [rec.path for rec in ds.records],
+        cache_dir() / "checked" / f"dataset-{ds.digest}",
+        DatasetError,
     )
-    said = [x.split()[-1] for x in proc.stdout.splitlines() if x.startswith("rc_bullet-check:")]
-    if proc.returncode != 0 or said[-1:] != ["ok"]:
-        record = said[-1] if said and said[-1] != "ok" else "?"
-        if proc.returncode < 0:
-            how = f"crashed the check process (signal {-proc.returncode})"
-        else:
-            how = "failed: " + ((proc.stderr.strip().splitlines() or ["no output"])[-1])
-        where = ds.path / "failures" / record / "state.bullet"
-        raise DatasetError(f"{where}: restoring it {how}; the dataset is not used")
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    marker.write_text(f"{ds.path}\n")
 
 
 def verify(path: str | Path) -> dict[str, Any]:

@@ -13,7 +13,7 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +77,12 @@ def json_digest(data: Any, length: int) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:length]
 
 
+def manifest_digest(meta: dict[str, Any], length: int = 16) -> str:
+    """A digest of a whole manifest (every key, the SHA-256 map of its files among them) less
+    its ``software`` entry: that records the install that wrote it, not what it holds."""
+    return json_digest({k: v for k, v in meta.items() if k != "software"}, length)
+
+
 def fsync_files(paths: Iterable[str | os.PathLike]) -> None:
     """Flush written files to the disk before the directory holding them is renamed."""
     for p in paths:
@@ -108,6 +114,31 @@ def assembled_dir(out: str | os.PathLike, replace: bool = False) -> Iterator[Pat
         raise
 
 
+def recover_assembled(out: str | os.PathLike) -> None:
+    """After a process died inside :func:`assembled_dir` for ``out``: put the old directory
+    back if it died between the swap's two renames, and remove the hidden siblings it left
+    (a half-built directory, a swapped-out one). Only for a caller that holds ``out``'s
+    writer lock: another writer's siblings would go too."""
+    out = Path(out)
+    olds = sorted(out.parent.glob(f".{out.name}.old*"))
+    if not out.exists():
+        for trash in olds:
+            if (trash / "old").is_dir():
+                os.replace(trash / "old", out)
+                break
+    for left in [*olds, *out.parent.glob(f".{out.name}.tmp*")]:
+        shutil.rmtree(left, ignore_errors=True)
+
+
+def remove_torn_files(directory: str | os.PathLike) -> None:
+    """Remove the temporary siblings :func:`atomic_write` leaves in ``directory`` when a
+    process dies mid-write (the files they were for are intact: old or new). Only under the
+    directory's writer lock."""
+    for left in Path(directory).glob(".*.tmp*"):
+        if left.is_file() and not left.is_symlink():
+            left.unlink(missing_ok=True)
+
+
 def read_checked_manifest(
     meta_file: Path,
     version: int,
@@ -136,6 +167,27 @@ def read_checked_manifest(
         if sha256_file(fp) != sums.get(rel):
             raise error(f"{fp}: checksum mismatch (truncated or altered)")
     return meta
+
+
+def check_files(
+    root: Path, rels: Iterable[str], sums: Any, error: Callable[[str], Exception], what: str
+) -> None:
+    """Check the files ``rels`` (relative to ``root``; the list a format names, never a
+    manifest's own) against the SHA-256 map ``sums``: each must be a regular file inside
+    ``root`` reached through no link, with the recorded digest. Raises ``error`` naming the
+    first that is not."""
+    if not isinstance(sums, dict):
+        raise error(f"{root / 'manifest.json'}: sha256: must map every file to its digest")
+    top = root.resolve()
+    for rel in rels:
+        fp = root / rel
+        if fp.is_symlink() or not fp.resolve().is_relative_to(top):
+            raise error(f"{fp}: a link or path out of the {what}")
+        if not fp.is_file():
+            raise error(f"{fp}: missing")
+        digest = sums.get(rel)
+        if not isinstance(digest, str) or sha256_file(fp) != digest:
+            raise error(f"{fp}: checksum mismatch (truncated or altered)")
 
 
 LOCK = ".lock"
@@ -192,10 +244,14 @@ __all__ = [
     "assembled_dir",
     "atomic_path",
     "atomic_write",
+    "check_files",
     "fsync_files",
     "json_digest",
     "locked",
+    "manifest_digest",
     "read_checked_manifest",
+    "recover_assembled",
+    "remove_torn_files",
     "sha256_file",
     "umask_mode",
     "write_json",

@@ -10,7 +10,10 @@ recovery. A cache is a directory, checked like a failure dataset::
     failures/0007/       the world snapshot at the failure of episode 7 (scene.json,
                          state.bullet, python_state.json, snapshot.json)
 
-A cache built under other settings is refused (:class:`PrefixError`), never reused. The
+A cache built under other settings is refused (:class:`PrefixError`), never reused. A cache
+this process did not build has its snapshots restored once in a child process before they
+are used here (:func:`rc_bullet.snapshot.check_restores`, remembered by the digest of its
+manifest), so a crafted state file is an error naming it, not a crash. The
 directory is assembled under a hidden sibling and renamed into place; when two processes build
 the same cache at once, the first rename wins and the other loads it.
 """
@@ -25,10 +28,25 @@ from pathlib import Path
 from typing import Any
 
 from rc_bullet.config import TaskConfig
+from rc_bullet.discovery import cache_dir
 from rc_bullet.episodes import eval_rng, simulate
-from rc_bullet.files import assembled_dir, json_digest, read_checked_manifest, sha256_file
+from rc_bullet.files import (
+    assembled_dir,
+    atomic_write,
+    check_files,
+    json_digest,
+    manifest_digest,
+    read_checked_manifest,
+    sha256_file,
+)
 from rc_bullet.schema import ConfigError, from_dict, to_dict
-from rc_bullet.snapshot import DiskSnapshot, SnapshotError, load_snapshot
+from rc_bullet.snapshot import (
+    SNAPSHOT_FILES,
+    DiskSnapshot,
+    SnapshotError,
+    check_restores,
+    load_snapshot,
+)
 from rc_bullet.software import versions
 from rc_bullet.tasks import TASK_CLASSES, make_task
 
@@ -107,18 +125,19 @@ def _differences(have: Any, want: Any, where: str = "", limit: int = 5) -> list[
 
 
 class NominalPrefixes:
-    """A nominal-prefix cache read back from disk, checked against the settings it must match.
+    """A nominal-prefix cache read back from disk, checked against the settings it must match,
+    its snapshots restored once in a child process first (unless that passed before).
 
-    Raises :class:`PrefixError` naming the file that is missing or altered, or the setting that
-    differs.
+    Raises :class:`PrefixError` naming the file that is missing or altered, the setting that
+    differs, or the state file that the child process could not restore.
     """
 
     def __init__(
         self, path: str | Path, task_name: str, cfg: TaskConfig, seed: int, episodes: int
     ) -> None:
         self.path = Path(path)
-        meta = read_checked_manifest(
-            self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache"
+        meta = read_checked_manifest(  # its files are checked below, by the format's list
+            self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache", ()
         )
         want = prefix_key(task_name, cfg, seed, episodes)
         have = {k: meta.get(k) for k in want}
@@ -156,8 +175,10 @@ class NominalPrefixes:
             )
         for i, r in enumerate(rows):
             snap = r.get("snapshot") if isinstance(r, dict) else None
-            if not isinstance(r, dict) or not isinstance(r.get("outcome"), str) or (
-                snap is not None and (snap != f"failures/{i:04d}" or "noise_seed" not in r)
+            if (
+                not isinstance(r, dict)
+                or not isinstance(r.get("outcome"), str)
+                or (snap is not None and (snap != f"failures/{i:04d}" or "noise_seed" not in r))
             ):
                 raise PrefixError(f"{self.path / 'manifest.json'}: outcomes[{i}] is malformed")
         self.prefixes = [
@@ -169,12 +190,23 @@ class NominalPrefixes:
             )
             for i, r in enumerate(rows)
         ]
+        snapshots = [x.snapshot for x in self.prefixes if x.snapshot is not None]
+        names = [
+            f"{s.relative_to(self.path).as_posix()}/{f}" for s in snapshots for f in SNAPSHOT_FILES
+        ]
+        check_files(self.path, names, meta.get("sha256"), PrefixError, "cache")
+        check_restores(task_name, to_dict(cfg), snapshots, _checked_marker(meta), PrefixError)
 
     def __len__(self) -> int:
         return len(self.prefixes)
 
     def __iter__(self) -> Iterator[Prefix]:
         return iter(self.prefixes)
+
+
+def _checked_marker(meta: dict[str, Any]) -> Path:
+    """Where a cache whose snapshots restored in a child process is remembered."""
+    return cache_dir() / "checked" / f"prefixes-{manifest_digest(meta)}"
 
 
 def nominal_prefixes(
@@ -212,6 +244,8 @@ def nominal_prefixes(
                     "sha256": {p.relative_to(tmp).as_posix(): sha256_file(p) for p in files},
                 }
                 (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
+            # this process wrote the states: a child need not restore them before it does
+            atomic_write(_checked_marker(manifest), b"built here\n")
         except OSError:
             if not (path / "manifest.json").exists():
                 raise  # not the rename losing to another process that built the same cache

@@ -31,7 +31,7 @@ import yaml
 
 from rc_bullet import rundir
 from rc_bullet.curves import BOOTSTRAP_DRAWS, curve_grid, lazy_savings
-from rc_bullet.files import atomic_write, json_digest
+from rc_bullet.files import atomic_write, json_digest, manifest_digest
 from rc_bullet.registration import task_names
 from rc_bullet.software import differences
 from rc_bullet.stats import mean_ci, wilson
@@ -358,7 +358,8 @@ def _resume_note(found: dict[str, Any]) -> str:
 def _dataset_note(found: dict[str, Any]) -> str:
     """Per task whose runs were not all trained on one failure dataset, the runs grouped by
     dataset (``result.json``'s ``dataset``, :attr:`FailureDataset.digest`; for a run from
-    before it was recorded, the digest of the manifest beside it, marked *). Empty when
+    before it was recorded, the digest of the manifest beside it, marked *; a digest in
+    0.2.0's form, of the checksums alone, is matched to the manifest beside it). Empty when
     they agree."""
     out = []
     for task, methods in found.items():
@@ -367,9 +368,13 @@ def _dataset_note(found: dict[str, Any]) -> str:
             for r in rs:
                 name = f"{method}/{Path(r['dir']).name}"
                 digest = r["result"].get("dataset")
-                if digest is None:
-                    beside = _manifest(r["dir"], task)
-                    digest = json_digest(beside[1]["sha256"], 16) if beside else None
+                beside = _manifest(r["dir"], task)
+                if beside is not None:
+                    # 0.2.0 and earlier recorded the checksums' digest alone: the same dataset
+                    if digest is None or digest == json_digest(beside[1].get("sha256"), 16):
+                        name += "*" if digest is None else ""
+                        digest = manifest_digest(beside[1])
+                elif digest is None:
                     name += "*"
                 groups.setdefault(digest, []).append(name)
         if len(groups) < 2:
@@ -532,7 +537,7 @@ def _refuse_other_datasets(found: dict[str, Any], dest: Path) -> None:
         first = next(r for rs in methods.values() for r in rs)
         new = _manifest(first["dir"], task)
         old = _read_json(dest / "failures" / task / "manifest.json")
-        if not new or not old or old.get("sha256") == new[1].get("sha256"):
+        if not new or not old or manifest_digest(old) == manifest_digest(new[1]):
             continue
         incoming = {(m, Path(r["dir"]).name) for m, rs in methods.items() for r in rs}
         kept = [

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -20,12 +22,19 @@ import numpy as np
 
 from rc_bullet.assets import RobotDescription
 from rc_bullet.config import SimConfig
-from rc_bullet.files import assembled_dir, fsync_files, read_checked_manifest, sha256_file
+from rc_bullet.files import (
+    assembled_dir,
+    atomic_write,
+    fsync_files,
+    read_checked_manifest,
+    sha256_file,
+)
 from rc_bullet.scene import SceneError, SceneSpec
 from rc_bullet.schema import to_dict
 
 SNAPSHOT_FORMAT = 1
 _SNAPSHOT_FILES = ("scene.json", "state.bullet", "python_state.json")
+SNAPSHOT_FILES = (*_SNAPSHOT_FILES, "snapshot.json")  # a snapshot directory's files
 
 
 class SnapshotError(ValueError):
@@ -89,7 +98,7 @@ def write_snapshot(
             "sha256": {f: sha256_file(tmp / f) for f in _SNAPSHOT_FILES},
         }
         (tmp / "snapshot.json").write_text(json.dumps(meta, sort_keys=True, indent=1))
-        fsync_files(tmp / f for f in (*_SNAPSHOT_FILES, "snapshot.json"))
+        fsync_files(tmp / f for f in SNAPSHOT_FILES)
 
 
 def load_snapshot(path: str | Path) -> DiskSnapshot:
@@ -109,8 +118,64 @@ def load_snapshot(path: str | Path) -> DiskSnapshot:
         scene = SceneSpec.from_json((path / "scene.json").read_text())
     except SceneError as e:
         raise SnapshotError(f"{path / 'scene.json'}: {e}") from None
-    python_state = json.loads((path / "python_state.json").read_text())
+    try:
+        python_state = json.loads((path / "python_state.json").read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SnapshotError(f"{path / 'python_state.json'}: corrupt ({e})") from None
+    if not isinstance(python_state, dict):
+        raise SnapshotError(f"{path / 'python_state.json'}: not a JSON object")
     return DiskSnapshot(str(meta["key"]), scene, path / "state.bullet", python_state)
+
+
+_CHILD = """
+import json, sys
+from rc_bullet.config import TaskConfig
+from rc_bullet.schema import from_dict
+from rc_bullet.snapshot import load_snapshot
+from rc_bullet.tasks import make_task
+job = json.loads(sys.stdin.read())
+task = make_task(job["task"], from_dict(TaskConfig, job["task_config"]))
+for i, path in enumerate(job["snapshots"]):
+    print("rc_bullet-check:", i, flush=True)
+    task.restore(load_snapshot(path))
+print("rc_bullet-check: ok", flush=True)
+"""
+
+
+def check_restores(
+    task: str,
+    task_config: dict[str, Any],
+    snapshots: Sequence[Path],
+    marker: Path,
+    error: Callable[[str], Exception],
+) -> None:
+    """Restore every snapshot once in a child process before this process parses any of them:
+    PyBullet reads ``.bullet`` files in C, and a crafted one (re-signed, so its checksum holds)
+    can crash the process that parses it. A crash or an error in the child raises
+    ``error(message)`` naming the snapshot's ``state.bullet``. Passing writes ``marker``, and
+    a ``marker`` that exists skips the check: name it by a digest that covers every state
+    file's bytes."""
+    if marker.exists():
+        return
+    job = {"task": task, "task_config": task_config, "snapshots": [str(p) for p in snapshots]}
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD],
+        input=json.dumps(job),
+        capture_output=True,
+        text=True,
+    )
+    said = [x.split()[-1] for x in proc.stdout.splitlines() if x.startswith("rc_bullet-check:")]
+    if proc.returncode != 0 or said[-1:] != ["ok"]:
+        if proc.returncode < 0:
+            how = f"crashed the check process (signal {-proc.returncode})"
+        else:
+            how = "failed: " + ((proc.stderr.strip().splitlines() or ["no output"])[-1])
+        if said and said[-1] != "ok":
+            where = str(Path(snapshots[int(said[-1])]) / "state.bullet")
+        else:
+            where = f"{task}'s task (before any snapshot)"
+        raise error(f"{where}: restoring it {how}; not used")
+    atomic_write(marker, b"checked\n")
 
 
 def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float:
@@ -121,11 +186,13 @@ def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> 
 
 
 __all__ = [
+    "SNAPSHOT_FILES",
     "SNAPSHOT_FORMAT",
     "DiskSnapshot",
     "Snapshot",
     "SnapshotError",
     "Stateful",
+    "check_restores",
     "load_snapshot",
     "max_state_difference",
     "scene_key",

@@ -26,7 +26,13 @@ from rc_bullet.discovery import FailureDataset, check_states
 from rc_bullet.envs import RecoveryEnv
 from rc_bullet.episodes import LAZY, stream_rng
 from rc_bullet.evaluate import score_records
-from rc_bullet.files import assembled_dir, locked, write_json
+from rc_bullet.files import (
+    assembled_dir,
+    locked,
+    recover_assembled,
+    remove_torn_files,
+    write_json,
+)
 from rc_bullet.lazy import OptionClassifiers
 from rc_bullet.policy import (
     Policy,
@@ -278,6 +284,7 @@ class Trainer:
                 self.oracle.load(ckpt / rundir.LAZY)
         else:
             model, vn = self._new_model()
+            rundir.drop_progress_after(out, 0)  # rows of a session that died before a checkpoint
         self.model, self.vn = model, vn
         rundir.write_config(out, cfg)
         rundir.write_task(out, cfg.task, TASK_CLASSES[cfg.task].version, self.dataset.task_config)
@@ -352,6 +359,10 @@ def train(
 
 
 def _train_locked(trainer: Trainer, cfg: TrainConfig, out: Path, resume: bool) -> dict[str, Any]:
+    # a process killed mid-save: the checkpoint it was swapping in or out comes back whole
+    recover_assembled(out / rundir.CHECKPOINT)
+    recover_assembled(out / rundir.PRECONDITIONS)
+    remove_torn_files(out)
     if rundir.has_config(out):
         saved = rundir.read_config(out)
         if not resume:

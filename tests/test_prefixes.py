@@ -3,6 +3,7 @@ settings is refused."""
 
 import dataclasses
 import json
+import shutil
 import warnings
 
 import pytest
@@ -116,3 +117,33 @@ def test_a_cache_whose_outcomes_were_edited_is_refused(run, tmp_path):
     path.write_text(json.dumps(meta))
     with pytest.raises(PrefixError, match=r"outcomes\[0\] is malformed"):
         evaluate("shelf", [run], 4, seed=3, save=False, prefixes=cache)
+
+
+def test_a_crafted_state_in_a_cache_is_named_and_never_parsed_here(run, tmp_path):
+    # the states are restored in a child process first: were one parsed in this process, a
+    # mutation PyBullet crashes on would kill the test run itself
+    import numpy as np
+    from test_untrusted import _mutate_state
+
+    cache = tmp_path / "prefixes"
+    evaluate("shelf", [run], 6, seed=3, save=False, prefixes=cache)
+    meta = json.loads((cache / "manifest.json").read_text())
+    failed = next(r["snapshot"] for r in meta["outcomes"] if "snapshot" in r)
+    with make_task("shelf") as task:
+        resolved = task.cfg
+    rng, crashed = np.random.default_rng(5), 0
+    for k in range(6):
+        copy = tmp_path / f"c{k}"
+        shutil.copytree(cache, copy)
+        _mutate_state(copy, rng, record=failed.split("/")[1])
+        try:
+            prefixes = NominalPrefixes(copy, "shelf", resolved, 3, 6)
+        except PrefixError as e:
+            assert f"{copy / failed / 'state.bullet'}: restoring it" in str(e), e
+            crashed += "crashed the check process" in str(e)
+            continue
+        with make_task("shelf", resolved) as task:  # passed the child: safe to restore here
+            for prefix in prefixes:
+                if prefix.failed:
+                    task.restore(prefix.load())
+    assert crashed >= 1  # the crash path is exercised, not only PyBullet's own errors

@@ -17,7 +17,7 @@ from rc_bullet.config import PPOConfig, TaskConfig, TrainConfig
 from rc_bullet.curves import lazy_savings, steps_to_reach
 from rc_bullet.discovery import FailureDataset
 from rc_bullet.evaluate import evaluate, load_policy
-from rc_bullet.files import json_digest
+from rc_bullet.files import json_digest, manifest_digest
 from rc_bullet.report import (
     archive,
     collect,
@@ -220,6 +220,12 @@ def test_evaluate_report_and_cli(datasets, tmp_path, capsys):
     (runs[1] / "result.json").write_text(json.dumps(other))
     write_report(root, tmp_path / "r5")
     assert "different failure datasets" not in (tmp_path / "r5" / "table1.md").read_text()
+    # a run trained by 0.2.0 recorded the digest of the checksums alone: the same dataset
+    other["dataset"] = json_digest(json.loads(
+        (datasets["shelf"] / "manifest.json").read_text())["sha256"], 16)  # fmt: skip
+    (runs[1] / "result.json").write_text(json.dumps(other))
+    write_report(root, tmp_path / "r6")
+    assert "different failure datasets" not in (tmp_path / "r6" / "table1.md").read_text()
     assert f"- shelf, numpy {np.__version__}: rc/seed0 lazy-rc/seed0\n" in mixed
 
 
@@ -255,7 +261,7 @@ def test_archives_of_other_datasets_stay_apart_and_report_together(datasets, tmp
     assert "| shelf |" in table and "(n=2)" in table
     digest = FailureDataset(datasets["shelf"]).digest
     assert f"- dataset {digest}: rc/seed0\n" in table
-    assert f"- dataset {json_digest(meta['sha256'], 16)}: rc/seed1*\n" in table
+    assert f"- dataset {manifest_digest(meta)}: rc/seed1*\n" in table
     with pytest.raises(SystemExit, match="give --out"):
         main(["report", str(arch), str(other)])
 

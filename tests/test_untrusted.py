@@ -16,6 +16,7 @@ import torch
 from rc_bullet.cli import main
 from rc_bullet.config import PPOConfig, TrainConfig
 from rc_bullet.train import train
+from rc_bullet.vocab import FAILURE_TYPES
 
 TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
 
@@ -150,6 +151,10 @@ def _rec(meta, **fields):
     meta["records"][0].update(fields)
 
 
+def _other_type(meta):
+    return next(t for t in FAILURE_TYPES if t != meta["records"][0]["type"])
+
+
 def _link_out(meta, root):
     outside = root.parent / "elsewhere"
     shutil.move(root / "failures" / "0000", outside)
@@ -170,6 +175,8 @@ def _link_out(meta, root):
         (lambda m, r: m.pop("split"), "split: must map exactly"),
         (lambda m, r: m.update(records="abc"), "records: must be a non-empty list"),
         (_link_out, "a link or path out of the dataset"),
+        (lambda m, r: _rec(m, type=_other_type(m)), r"records\[0\]\.type: differs from .*0000/re"),
+        (lambda m, r: _rec(m, skill="Fly"), r"records\[0\]\.skill: differs from"),
     ],
 )
 def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tmp_path, change,
@@ -179,6 +186,37 @@ def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tm
     root = _mutated(datasets, tmp_path, change)
     with pytest.raises(DatasetError, match=says):
         FailureDataset(root)
+
+
+def _move_to_test(meta, root):
+    meta["split"]["test"].append(meta["split"]["train"].pop())
+    meta["split"]["test"].sort()
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        _move_to_test,
+        lambda m, r: m.update(seed=m["seed"] + 1),
+        lambda m, r: m["task_config"].update(noise_period=m["task_config"]["noise_period"] + 1),
+        lambda m, r: m.update(runs=m["runs"] + 1),
+    ],
+)
+def test_the_dataset_digest_changes_with_any_part_of_its_manifest(datasets, tmp_path, change):
+    from rc_bullet.discovery import FailureDataset
+
+    changed = FailureDataset(_mutated(datasets, tmp_path, change))
+    assert changed.digest != FailureDataset(datasets["shelf"]).digest
+
+
+def test_the_dataset_digest_ignores_only_the_software_that_wrote_it(datasets, tmp_path):
+    from rc_bullet.discovery import FailureDataset
+
+    here = FailureDataset(datasets["shelf"]).digest
+    moved = FailureDataset(_mutated(datasets, tmp_path, lambda m, r: m["software"].clear()))
+    assert moved.digest == here  # informational: the same files and manifest otherwise
+    _mutate_state(moved.path, np.random.default_rng(0))  # a record's bytes, re-signed
+    assert FailureDataset(moved.path).digest != here
 
 
 def test_export_refuses_a_run_with_non_finite_weights(run, tmp_path, capsys):
