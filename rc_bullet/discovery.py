@@ -20,6 +20,7 @@ import json
 import os
 import re
 import sys
+import zipfile
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -274,8 +275,48 @@ class FailureDataset:
         return [r for r in self.records if r.id in ids]
 
     def trajectories(self) -> dict[str, np.ndarray]:
-        with np.load(self.path / "trajectories.npz") as z:
-            return {k: z[k] for k in z.files}
+        """The nominal runs' arrays (``trajectories.npz``), their names, dtypes, shapes and
+        indices checked against the manifest: a defect is a :class:`DatasetError` naming the
+        array."""
+        path = self.path / "trajectories.npz"
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as e:
+            raise DatasetError(f"{path}: not readable as plain arrays ({e})") from None
+        width = {
+            "obs": sum(int(n) for _, n, _ in self.manifest["obs_fields"]),
+            "state": sum(int(n) for _, n, _ in self.manifest["state_fields"]),
+        }
+        runs, n_skills = int(self.manifest["runs"]), len(self.manifest["skill_names"])
+        expected = {  # name: (kind, trailing width, the rows it has as many of)
+            "obs": ("f", width["obs"], "obs"), "state": ("f", width["state"], "obs"),
+            "obs_skill": ("i", None, "obs"), "obs_run": ("i", None, "obs"),
+            "obs_step": ("i", None, "obs"),
+            "start_obs": ("f", width["obs"], "start"),
+            "start_state": ("f", width["state"], "start"),
+            "start_skill": ("i", None, "start"), "start_run": ("i", None, "start"),
+            "run_success": ("b", None, "run"), "run_failure": ("U", None, "run"),
+        }  # fmt: skip
+        if set(arrays) != set(expected):
+            raise DatasetError(f"{path}: arrays {sorted(arrays)}, expected {sorted(expected)}")
+        rows = {"obs": len(arrays["obs"]), "start": len(arrays["start_obs"]), "run": runs}
+        for name, (kind, cols, group) in expected.items():
+            a = arrays[name]
+            shape = (rows[group], cols) if cols is not None else (rows[group],)
+            if a.dtype.kind != kind or a.shape != shape:
+                raise DatasetError(
+                    f"{path}: {name}: {a.dtype} {a.shape}, expected kind {kind!r} {shape}"
+                )
+            if kind == "f" and not np.isfinite(a).all():
+                raise DatasetError(f"{path}: {name}: non-finite values")
+        bounds = {"obs_run": (0, runs), "start_run": (0, runs), "obs_skill": (-1, n_skills),
+                  "start_skill": (-1, n_skills)}  # fmt: skip
+        for name, (lo, hi) in bounds.items():
+            a = arrays[name]
+            if a.size and (a.min() < lo or a.max() >= hi):
+                raise DatasetError(f"{path}: {name}: values outside [{lo}, {hi})")
+        return arrays
 
 
 RECORD_FILES = (*SNAPSHOT_FILES, "record.json", "state.npz")
@@ -326,6 +367,19 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
         )
     if not isinstance(meta.get("task_config"), dict) or not isinstance(meta.get("task"), str):
         raise bad("task, task_config", "missing")
+    for key in ("obs_fields", "state_fields"):
+        fields = meta.get(key)
+        if not isinstance(fields, list) or not all(
+            isinstance(f, list) and len(f) == 3 and isinstance(f[0], str)
+            and type(f[1]) is int and f[1] > 0 and isinstance(f[2], str)
+            for f in fields
+        ):  # fmt: skip
+            raise bad(key, "must be a list of [name, size > 0, description]")
+    names = meta.get("skill_names")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise bad("skill_names", "must be a non-empty list of names")
+    if type(meta.get("runs")) is not int or meta["runs"] < 0:
+        raise bad("runs", "must be a count")
     files = ["trajectories.npz", *(f"failures/{i}/{f}" for i in ids for f in RECORD_FILES)]
     check_files(path, files, meta.get("sha256"), DatasetError, "dataset")
     for i, r in enumerate(records):  # each agrees with the record file it summarises

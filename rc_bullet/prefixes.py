@@ -20,6 +20,7 @@ the same cache at once, the first rename wins and the other loads it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import warnings
 from collections.abc import Callable, Iterator
@@ -245,7 +246,8 @@ def nominal_prefixes(
                 }
                 (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
             # this process wrote the states: a child need not restore them before it does
-            atomic_write(_checked_marker(manifest), b"built here\n")
+            with contextlib.suppress(OSError):  # an unwritable cache: checked on first use
+                atomic_write(_checked_marker(manifest), b"built here\n")
         except OSError:
             if not (path / "manifest.json").exists():
                 raise  # not the rename losing to another process that built the same cache

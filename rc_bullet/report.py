@@ -369,13 +369,10 @@ def _dataset_note(found: dict[str, Any]) -> str:
                 name = f"{method}/{Path(r['dir']).name}"
                 digest = r["result"].get("dataset")
                 beside = _manifest(r["dir"], task)
-                if beside is not None:
-                    # 0.2.0 and earlier recorded the checksums' digest alone: the same dataset
-                    if digest is None or digest == json_digest(beside[1].get("sha256"), 16):
-                        name += "*" if digest is None else ""
-                        digest = manifest_digest(beside[1])
-                elif digest is None:
-                    name += "*"
+                name += "*" if digest is None else ""
+                # 0.2.0 and earlier recorded the checksums' digest alone: the same dataset
+                if beside and digest in (None, json_digest(beside[1].get("sha256"), 16)):
+                    digest = manifest_digest(beside[1])
                 groups.setdefault(digest, []).append(name)
         if len(groups) < 2:
             continue

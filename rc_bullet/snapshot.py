@@ -175,7 +175,10 @@ def check_restores(
         else:
             where = f"{task}'s task (before any snapshot)"
         raise error(f"{where}: restoring it {how}; not used")
-    atomic_write(marker, b"checked\n")
+    try:
+        atomic_write(marker, b"checked\n")
+    except OSError:
+        pass  # an unwritable cache: checked again next time
 
 
 def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float:

@@ -177,6 +177,9 @@ def _link_out(meta, root):
         (_link_out, "a link or path out of the dataset"),
         (lambda m, r: _rec(m, type=_other_type(m)), r"records\[0\]\.type: differs from .*0000/re"),
         (lambda m, r: _rec(m, skill="Fly"), r"records\[0\]\.skill: differs from"),
+        (lambda m, r: m["obs_fields"][0].__setitem__(1, "3"), "obs_fields: must be a list of"),
+        (lambda m, r: m.update(runs=-1), "runs: must be a count"),
+        (lambda m, r: m.update(skill_names=[]), "skill_names: must be a non-empty list"),
     ],
 )
 def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tmp_path, change,
@@ -186,6 +189,47 @@ def test_a_malformed_dataset_is_one_error_naming_the_file_and_field(datasets, tm
     root = _mutated(datasets, tmp_path, change)
     with pytest.raises(DatasetError, match=says):
         FailureDataset(root)
+
+
+def _resigned_trajectories(datasets, tmp_path, change):
+    """A copy of the shelf dataset whose trajectories.npz is ``change(arrays)`` (or, given
+    bytes, those bytes), re-signed in the manifest."""
+    import hashlib
+
+    root = tmp_path / "ds"
+    shutil.copytree(datasets["shelf"], root)
+    path = root / "trajectories.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    out = change(arrays)
+    if isinstance(out, bytes):
+        path.write_bytes(out)
+    else:
+        np.savez(path, **arrays)
+    meta = json.loads((root / "manifest.json").read_text())
+    meta["sha256"]["trajectories.npz"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (root / "manifest.json").write_text(json.dumps(meta))
+    return root
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (lambda a: a.pop("obs_run"), r"arrays \[.*\], expected"),
+        (lambda a: a["obs"].__setitem__((0, 0), np.nan), "obs: non-finite values"),
+        (lambda a: a.update(obs=a["obs"][:, :-1]), r"obs: float64 \(\d+, \d+\), expected"),
+        (lambda a: a.update(state=a["state"].astype(int)), "state: int64"),
+        (lambda a: a["start_run"].__setitem__(0, 10**6), r"start_run: values outside \[0, "),
+        (lambda a: a["obs_skill"].__setitem__(0, -5), r"obs_skill: values outside \[-1, "),
+        (lambda a: b"not a zip", "not readable as plain arrays"),
+    ],
+)
+def test_malformed_trajectories_are_one_error_naming_the_array(datasets, tmp_path, change, says):
+    from rc_bullet.discovery import DatasetError, FailureDataset
+
+    ds = FailureDataset(_resigned_trajectories(datasets, tmp_path, change))
+    with pytest.raises(DatasetError, match="trajectories.npz: " + says):
+        ds.trajectories()
 
 
 def _move_to_test(meta, root):
