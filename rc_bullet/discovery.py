@@ -425,9 +425,13 @@ def verify(path: str | Path) -> dict[str, Any]:
             except SnapshotError as e:
                 raise DatasetError(str(e)) from None
             task.restore(snap)
-            with np.load(rec.path / "state.npz") as z:
-                saved = {k: z[k] for k in z.files}
-            err = max_state_difference(saved, _physics_state(task.world))
+            try:
+                with np.load(rec.path / "state.npz", allow_pickle=False) as z:
+                    saved = {k: z[k] for k in z.files}
+                err = max_state_difference(saved, _physics_state(task.world))
+            except (OSError, ValueError, zipfile.BadZipFile) as e:
+                where = rec.path / "state.npz"
+                raise DatasetError(f"{where}: not this record's state ({e})") from None
             python_same = task.world._python_state() == snap.python_state
             worst = max(worst, err)
             restored += int(err == 0.0 and python_same)

@@ -232,6 +232,24 @@ def test_malformed_trajectories_are_one_error_naming_the_array(datasets, tmp_pat
         ds.trajectories()
 
 
+def test_a_resigned_state_npz_of_another_world_is_named_by_verify(datasets, tmp_path):
+    import hashlib
+
+    from rc_bullet.discovery import DatasetError, verify
+
+    root = tmp_path / "ds"
+    shutil.copytree(datasets["shelf"], root)
+    path = root / "failures" / "0000" / "state.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files[1:]}  # one array fewer
+    np.savez(path, **arrays)
+    meta = json.loads((root / "manifest.json").read_text())
+    meta["sha256"]["failures/0000/state.npz"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (root / "manifest.json").write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match="0000/state.npz: not this record's state"):
+        verify(root)
+
+
 def _move_to_test(meta, root):
     meta["split"]["test"].append(meta["split"]["train"].pop())
     meta["split"]["test"].sort()
