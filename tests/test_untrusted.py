@@ -246,7 +246,7 @@ def test_a_resigned_state_npz_of_another_world_is_named_by_verify(datasets, tmp_
     meta = json.loads((root / "manifest.json").read_text())
     meta["sha256"]["failures/0000/state.npz"] = hashlib.sha256(path.read_bytes()).hexdigest()
     (root / "manifest.json").write_text(json.dumps(meta))
-    with pytest.raises(DatasetError, match="0000/state.npz: not this record's state"):
+    with pytest.raises(DatasetError, match=r"0000/state\.npz: not this record's state"):
         verify(root)
 
 
