@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -361,11 +363,34 @@ def _resume_hint(args: argparse.Namespace) -> str:
     return "; nothing half-written is left"
 
 
+def _one_line(command: str, default: Callable[..., None]) -> Callable[..., None]:
+    """rc_bullet's own warnings as one line naming the command (not Python's two lines with
+    the source of the line that warned); other packages' warnings as they come."""
+    package = Path(__file__).resolve().parent
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: Any = None,
+        line: str | None = None,
+    ) -> None:
+        if Path(filename).resolve().is_relative_to(package):
+            print(f"rc-bullet {command}: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = load_task_modules(list(sys.argv[1:] if argv is None else argv))
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line(args.command, warnings.showwarning)
+            return args.func(args)
     except (ConfigError, SceneError, FileExistsError, FileNotFoundError, ValueError, InUse) as e:
         print(f"rc-bullet {args.command}: error: {e}", file=sys.stderr)
         return 2

@@ -72,3 +72,16 @@ def test_a_run_trained_further_is_not_complete_until_its_files_are(datasets, tmp
     assert not rundir.is_complete(out) and rundir.read_result(out)["sim_steps"] >= 120
     assert main(["train", "--resume", str(out), "--timesteps", "240", "--quiet"]) == 0
     assert rundir.is_complete(out) and rundir.read_result(out)["sim_steps"] >= 240
+
+
+def test_the_cli_gives_a_warning_in_one_line_naming_the_file(datasets, tmp_path, capsys):
+    out = tmp_path / "run"
+    base = ["train", "--task", "shelf", "--failures", str(datasets["shelf"]), "--quiet"]
+    assert main([*base, "--timesteps", "120", "--out", str(out)]) == 0
+    with open(out / rundir.PROGRESS, "a") as fh:
+        fh.write('{"sim_steps": 3')  # the process died mid-write
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--timesteps", "240", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"rc-bullet train: warning: {out / rundir.PROGRESS}: dropped a torn last line\n" in err
+    assert "warnings.warn" not in err and "UserWarning" not in err
