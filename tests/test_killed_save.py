@@ -18,10 +18,10 @@ from rc_bullet.train import train
 TINY = PPOConfig(n_envs=2, n_steps=4, batch_size=8, n_epochs=2)
 
 # Runs a training in this child process and kills it with SIGKILL just before the KILL_AT-th
-# rename of its final save (the last checkpoint, then policy.pth, normalizer.npz and
-# result.json): a rename is where a file or directory becomes visible, so killing before each
-# one visits every state the run directory can be left in. Each rename's target goes to
-# stderr first.
+# rename once the budget is reached (the checkpoint at the budget, the last curve point, the
+# final checkpoint, then policy.pth, normalizer.npz and result.json): a rename is where a file
+# or directory becomes visible, so killing before each one visits every state the run
+# directory can be left in. Each rename's target goes to stderr first.
 _CHILD = """
 import os, signal, sys
 from pathlib import Path
@@ -106,7 +106,7 @@ def _kill_and_resume(datasets, reference, tmp_path, kill_at: int):
     assert not [p.name for p in run.iterdir() if ".tmp" in p.name or ".old" in p.name]
     swapped_in = [r.split(" -> ")[1] for r in renames].index("checkpoint")  # 0-based
     if kill_at - 1 > swapped_in:
-        # the final checkpoint was in place: the resumed run is the uninterrupted one
+        # a checkpoint at the budget was in place: the resumed run is the uninterrupted one
         assert _weights(run) == _weights(ref)
         assert json.loads((run / "curve.json").read_text()) == json.loads(
             (ref / "curve.json").read_text()
@@ -123,10 +123,11 @@ def _kill_and_resume(datasets, reference, tmp_path, kill_at: int):
 def _points(renames: list[str]) -> dict[str, int]:
     """Kill points (1-based: killed before that rename) by what they interrupt."""
     targets = [r.split(" -> ")[1] for r in renames]
-    into_checkpoint = targets.index("checkpoint")
+    swaps = [i for i, t in enumerate(targets) if t == "checkpoint"]
     return {
         "assembling the checkpoint": 2,
-        "between the swap's two renames": into_checkpoint + 1,
+        "between a swap's two renames": swaps[0] + 1,
+        "between the final swap's two renames": swaps[-1] + 1,
         "between policy.pth and normalizer.npz": targets.index("normalizer.npz") + 1,
         "before result.json": targets.index("result.json") + 1,
     }
@@ -136,7 +137,8 @@ def _points(renames: list[str]) -> dict[str, int]:
     "where",
     [
         "assembling the checkpoint",
-        "between the swap's two renames",
+        "between a swap's two renames",
+        "between the final swap's two renames",
         "between policy.pth and normalizer.npz",
         "before result.json",
     ],
