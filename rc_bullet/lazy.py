@@ -12,6 +12,7 @@ played no role in the choice, also shows that precision.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -192,15 +193,30 @@ class OptionClassifiers:
         path.with_suffix(".json").write_text(json.dumps(state))
 
     def load(self, path: Path) -> None:
-        with np.load(path.with_suffix(".npz")) as z:
-            for k in range(self.n_options):
-                self._x[k] = list(z[f"x{k}"])
-                self._y[k] = z[f"y{k}"].tolist()
-                self._part[k] = z[f"part{k}"].tolist()
-                self._steps[k] = z[f"steps{k}"].tolist()
-        state = json.loads(path.with_suffix(".json").read_text())
-        self.stats = [OptionStats(**s) for s in state["stats"]]
-        self.rng.bit_generator.state = state["rng"]
+        """Read back what :meth:`save` wrote; a file that is not that is a ValueError naming
+        it (a checkpoint from elsewhere)."""
+        try:
+            with np.load(path.with_suffix(".npz"), allow_pickle=False) as z:
+                for k in range(self.n_options):
+                    x, y = z[f"x{k}"], z[f"y{k}"]
+                    part, steps = z[f"part{k}"], z[f"steps{k}"]
+                    if x.ndim != 2 or not len(x) == len(y) == len(part) == len(steps):
+                        raise ValueError(f"option {k}'s arrays do not line up")
+                    if x.dtype.kind != "f" or not np.isfinite(x).all():
+                        raise ValueError(f"x{k}: not finite floating values")
+                    self._x[k], self._y[k] = list(x), y.astype(np.int64).tolist()
+                    self._part[k], self._steps[k] = part.tolist(), steps.tolist()
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
+            raise ValueError(f"{path.with_suffix('.npz')}: not Lazy RC's data ({e})") from None
+        where = path.with_suffix(".json")
+        try:
+            state = json.loads(where.read_text())
+            self.stats = [OptionStats(**s) for s in state["stats"]]
+            if len(self.stats) != self.n_options:
+                raise ValueError(f"{len(self.stats)} options' stats, expected {self.n_options}")
+            self.rng.bit_generator.state = state["rng"]
+        except (OSError, KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"{where}: not Lazy RC's counters ({e!r})") from None
         self._fitted_at = [0] * self.n_options
         self.refit()
 

@@ -268,12 +268,11 @@ class Trainer:
         ckpt = out / rundir.CHECKPOINT
         if resume and ckpt.exists():
             rundir.check_version(out, cfg.task)
-            state = json.loads((ckpt / rundir.CHECKPOINT_STATE).read_text())
+            state = _checkpoint_state(ckpt / rundir.CHECKPOINT_STATE)
             self.resumes = int(state["resumes"]) + 1
             self.venv.seed(cfg.seed + 1000 * self.resumes)  # fresh episodes after a resume
             model, vn = self._resumed_model(ckpt, state)
             self.sim_steps = int(state["sim_steps"])
-            rundir.drop_progress_after(out, self.sim_steps)
             self.curve = state["curve"]
             self.next_eval = int(state["next_eval"])
             self.prior_wall = {k: float(v) for k, v in state.get("wall", self.prior_wall).items()}
@@ -282,10 +281,13 @@ class Trainer:
             )
             if self.oracle is not None:
                 self.oracle.load(ckpt / rundir.LAZY)
+            rundir.drop_progress_after(out, self.sim_steps)
         else:
             model, vn = self._new_model()
             rundir.drop_progress_after(out, 0)  # rows of a session that died before a checkpoint
         self.model, self.vn = model, vn
+        # it trains further (its checkpoint read back whole): its old result no longer holds
+        rundir.mark_incomplete(out)
         rundir.write_config(out, cfg)
         rundir.write_task(out, cfg.task, TASK_CLASSES[cfg.task].version, self.dataset.task_config)
         if self.progress:
@@ -344,6 +346,34 @@ class Trainer:
         self.eval_env.close()
 
 
+def _checkpoint_state(path: Path) -> dict[str, Any]:
+    """A checkpoint's counters, each checked: a defect is a ValueError naming the file and
+    the key, never a KeyError from deep in the resume."""
+    try:
+        state = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: missing (a checkpoint without its counters)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: corrupt ({e})") from None
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: not a JSON object")
+    for key in ("sim_steps", "num_timesteps", "next_eval", "resumes"):
+        if type(state.get(key)) is not int or state[key] < 0:
+            raise ValueError(f"{path}: {key}: must be a count, got {state.get(key)!r}")
+    if type(state.get("n_updates", 0)) is not int:
+        raise ValueError(f"{path}: n_updates: must be a count")
+    curve = state.get("curve")
+    if not isinstance(curve, list) or not all(
+        isinstance(c, dict) and type(c.get("sim_steps")) is int
+        and isinstance(c.get("test_success"), (int, float)) for c in curve
+    ):  # fmt: skip
+        raise ValueError(f"{path}: curve: must be a list of learning-curve points")
+    wall = state.get("wall", {})
+    if not isinstance(wall, dict) or not all(isinstance(v, (int, float)) for v in wall.values()):
+        raise ValueError(f"{path}: wall: must map names to seconds")
+    return state
+
+
 def train(
     cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True
 ) -> dict[str, Any]:
@@ -383,7 +413,6 @@ def _train_locked(trainer: Trainer, cfg: TrainConfig, out: Path, resume: bool) -
                 raise ValueError(f"{out}: resume with a different config ({changed})")
         if rundir.is_complete(out) and saved.timesteps >= cfg.timesteps:
             return rundir.read_result(out)
-        rundir.mark_incomplete(out)  # it trains further: its old result no longer holds
     return trainer.run(resume=resume)
 
 

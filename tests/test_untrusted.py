@@ -6,6 +6,7 @@ import io
 import json
 import os
 import pickle
+import re
 import shutil
 import zipfile
 
@@ -357,3 +358,49 @@ def test_a_crafted_state_file_never_crashes_verify_or_train(datasets, tmp_path):
 @pytest.mark.slow
 def test_forty_crafted_state_files_never_crash_verify_or_train(datasets, tmp_path):
     assert _check_mutations(datasets, tmp_path, 40, seed=1) >= 1
+
+
+@pytest.fixture(scope="module")
+def lazy_run(datasets, tmp_path_factory):
+    out = tmp_path_factory.mktemp("untrusted_lazy") / "run"
+    cfg = TrainConfig(
+        task="shelf", method="lazy-rc", failures=str(datasets["shelf"]), timesteps=128,
+        eval_every=10_000, checkpoint_every=10_000, ppo=TINY,
+    )  # fmt: skip
+    train(cfg, out, progress=False)
+    return out
+
+
+def _edit_json(path, change):
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (lambda d: _edit_json(d / "checkpoint" / "state.json", lambda s: s.update(sim_steps="9")),
+         r"state\.json: sim_steps: must be a count, got '9'"),
+        (lambda d: _edit_json(d / "checkpoint" / "state.json", lambda s: s.pop("curve")),
+         r"state\.json: curve: must be a list"),
+        (lambda d: (d / "checkpoint" / "state.json").write_text("{"), r"state\.json: corrupt"),
+        (lambda d: (d / "checkpoint" / "lazy.npz").write_bytes(b"PK junk"),
+         r"lazy\.npz: not Lazy RC's data"),
+        (lambda d: _edit_json(d / "checkpoint" / "lazy.json", lambda s: s.update(stats=[1])),
+         r"lazy\.json: not Lazy RC's counters"),
+    ],
+)  # fmt: skip
+def test_a_corrupt_checkpoint_is_named_and_the_run_left_as_it_was(lazy_run, tmp_path, capsys,
+                                                                    change, says):
+    bad = tmp_path / "run"
+    shutil.copytree(lazy_run, bad)
+    change(bad)
+    before = {p.relative_to(bad): p.read_bytes() for p in bad.rglob("*") if p.is_file()}
+    assert main(["train", "--resume", str(bad), "--timesteps", "256", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(says, err), err
+    after = {p.relative_to(bad): p.read_bytes() for p in bad.rglob("*") if p.is_file()}
+    assert {k: v for k, v in after.items() if k.name != ".lock"} == {
+        k: v for k, v in before.items() if k.name != ".lock"
+    }  # still complete, its files untouched
