@@ -39,6 +39,7 @@ from rc_bullet.files import (
     locked,
     manifest_digest,
     read_checked_manifest,
+    read_json,
     sha256_file,
 )
 from rc_bullet.schema import from_dict, to_dict
@@ -384,10 +385,7 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
     check_files(path, files, meta.get("sha256"), DatasetError, "dataset")
     for i, r in enumerate(records):  # each agrees with the record file it summarises
         rec_file = path / "failures" / r["id"] / "record.json"
-        try:
-            rec = json.loads(rec_file.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise DatasetError(f"{rec_file}: corrupt ({e})") from None
+        rec = read_json(rec_file, DatasetError)
         for key in ("id", "type", "skill"):
             if not isinstance(rec, dict) or rec.get(key) != r[key]:
                 raise bad(f"records[{i}].{key}", f"differs from {rec_file}")

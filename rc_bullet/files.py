@@ -139,6 +139,19 @@ def remove_torn_files(directory: str | os.PathLike) -> None:
             left.unlink(missing_ok=True)
 
 
+def read_json(
+    path: Path, error: Callable[[str], Exception] = ValueError, missing: str = "missing"
+) -> Any:
+    """The JSON value in ``path``; a missing file (``missing`` says what that means) or one
+    that is not UTF-8 JSON raises ``error`` naming it."""
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: {missing}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise error(f"{path}: corrupt ({e})") from None
+
+
 def read_checked_manifest(
     meta_file: Path,
     version: int,
@@ -151,12 +164,7 @@ def read_checked_manifest(
 
     Raises ``error`` naming the file that is missing, corrupt, truncated or altered.
     """
-    try:
-        meta = json.loads(meta_file.read_text())
-    except FileNotFoundError:
-        raise error(f"{meta_file}: missing (not a {what}?)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise error(f"{meta_file}: corrupt ({e})") from None
+    meta = read_json(meta_file, error, f"missing (not a {what}?)")
     if not isinstance(meta, dict) or meta.get("format_version") != version:
         raise error(f"{meta_file}: unsupported {what} format")
     sums = meta.get("sha256", {})
@@ -250,6 +258,7 @@ __all__ = [
     "locked",
     "manifest_digest",
     "read_checked_manifest",
+    "read_json",
     "recover_assembled",
     "remove_torn_files",
     "sha256_file",

@@ -27,6 +27,7 @@ from rc_bullet.files import (
     atomic_write,
     fsync_files,
     read_checked_manifest,
+    read_json,
     sha256_file,
 )
 from rc_bullet.scene import SceneError, SceneSpec
@@ -118,10 +119,7 @@ def load_snapshot(path: str | Path) -> DiskSnapshot:
         scene = SceneSpec.from_json((path / "scene.json").read_text())
     except SceneError as e:
         raise SnapshotError(f"{path / 'scene.json'}: {e}") from None
-    try:
-        python_state = json.loads((path / "python_state.json").read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise SnapshotError(f"{path / 'python_state.json'}: corrupt ({e})") from None
+    python_state = read_json(path / "python_state.json", SnapshotError)
     if not isinstance(python_state, dict):
         raise SnapshotError(f"{path / 'python_state.json'}: not a JSON object")
     return DiskSnapshot(str(meta["key"]), scene, path / "state.bullet", python_state)

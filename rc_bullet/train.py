@@ -8,7 +8,6 @@ so PPO is stopped by a callback, not by its own action count.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -29,6 +28,7 @@ from rc_bullet.evaluate import score_records
 from rc_bullet.files import (
     assembled_dir,
     locked,
+    read_json,
     recover_assembled,
     remove_torn_files,
     write_json,
@@ -349,12 +349,7 @@ class Trainer:
 def _checkpoint_state(path: Path) -> dict[str, Any]:
     """A checkpoint's counters, each checked: a defect is a ValueError naming the file and
     the key, never a KeyError from deep in the resume."""
-    try:
-        state = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: missing (a checkpoint without its counters)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: corrupt ({e})") from None
+    state = read_json(path, ValueError, "missing (a checkpoint without its counters)")
     if not isinstance(state, dict):
         raise ValueError(f"{path}: not a JSON object")
     for key in ("sim_steps", "num_timesteps", "next_eval", "resumes"):
