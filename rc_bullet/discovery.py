@@ -38,8 +38,8 @@ from rc_bullet.files import (
     json_digest,
     locked,
     manifest_digest,
-    read_checked_manifest,
     read_json,
+    read_manifest,
     sha256_file,
 )
 from rc_bullet.schema import from_dict, to_dict
@@ -329,7 +329,7 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
     format names (not the manifest's own list) confined to ``path`` and checksummed: any
     defect is one :class:`DatasetError` naming the file and the field."""
     meta_file = path / "manifest.json"
-    meta = read_checked_manifest(meta_file, DATASET_FORMAT, DatasetError, "failure dataset", ())
+    meta = read_manifest(meta_file, DATASET_FORMAT, DatasetError, "failure dataset")
 
     def bad(field: str, why: str) -> DatasetError:
         return DatasetError(f"{meta_file}: {field}: {why}")
@@ -382,7 +382,7 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
     if type(meta.get("runs")) is not int or meta["runs"] < 0:
         raise bad("runs", "must be a count")
     files = ["trajectories.npz", *(f"failures/{i}/{f}" for i in ids for f in RECORD_FILES)]
-    check_files(path, files, meta.get("sha256"), DatasetError, "dataset")
+    check_files(meta_file, meta.get("sha256"), files, DatasetError, "dataset")
     for i, r in enumerate(records):  # each agrees with the record file it summarises
         rec_file = path / "failures" / r["id"] / "record.json"
         rec = read_json(rec_file, DatasetError)

@@ -152,40 +152,28 @@ def read_json(
         raise error(f"{path}: corrupt ({e})") from None
 
 
-def read_checked_manifest(
-    meta_file: Path,
-    version: int,
-    error: type[Exception],
-    what: str,
-    files: tuple[str, ...] | None = None,
+def read_manifest(
+    meta_file: Path, version: int, error: Callable[[str], Exception], what: str
 ) -> dict[str, Any]:
-    """Read a JSON manifest with a ``format_version`` and a ``sha256`` map (relative path ->
-    digest), and check every listed file (``files``, or all of the map) against it.
-
-    Raises ``error`` naming the file that is missing, corrupt, truncated or altered.
-    """
+    """A JSON manifest with this ``format_version``; its files are checked by
+    :func:`check_files` against the list the format names. Raises ``error`` naming the
+    manifest when it is missing, corrupt or of another format."""
     meta = read_json(meta_file, error, f"missing (not a {what}?)")
     if not isinstance(meta, dict) or meta.get("format_version") != version:
         raise error(f"{meta_file}: unsupported {what} format")
-    sums = meta.get("sha256", {})
-    for rel in sorted(sums) if files is None else files:
-        fp = meta_file.parent / rel
-        if not fp.is_file():
-            raise error(f"{fp}: missing")
-        if sha256_file(fp) != sums.get(rel):
-            raise error(f"{fp}: checksum mismatch (truncated or altered)")
     return meta
 
 
 def check_files(
-    root: Path, rels: Iterable[str], sums: Any, error: Callable[[str], Exception], what: str
+    meta_file: Path, sums: Any, rels: Iterable[str], error: Callable[[str], Exception], what: str
 ) -> None:
-    """Check the files ``rels`` (relative to ``root``; the list a format names, never a
-    manifest's own) against the SHA-256 map ``sums``: each must be a regular file inside
-    ``root`` reached through no link, with the recorded digest. Raises ``error`` naming the
-    first that is not."""
+    """Check the files ``rels`` (relative to the manifest's directory; the list a format
+    names, never the manifest's own) against its SHA-256 map ``sums``: each must be a regular
+    file inside that directory reached through no link, with the recorded digest. Raises
+    ``error`` naming the first that is not."""
     if not isinstance(sums, dict):
-        raise error(f"{root / 'manifest.json'}: sha256: must map every file to its digest")
+        raise error(f"{meta_file}: sha256: must map every file to its digest")
+    root = meta_file.parent
     top = root.resolve()
     for rel in rels:
         fp = root / rel
@@ -257,8 +245,8 @@ __all__ = [
     "json_digest",
     "locked",
     "manifest_digest",
-    "read_checked_manifest",
     "read_json",
+    "read_manifest",
     "recover_assembled",
     "remove_torn_files",
     "sha256_file",

@@ -37,7 +37,7 @@ from rc_bullet.files import (
     check_files,
     json_digest,
     manifest_digest,
-    read_checked_manifest,
+    read_manifest,
     sha256_file,
 )
 from rc_bullet.schema import ConfigError, from_dict, to_dict
@@ -137,9 +137,8 @@ class NominalPrefixes:
         self, path: str | Path, task_name: str, cfg: TaskConfig, seed: int, episodes: int
     ) -> None:
         self.path = Path(path)
-        meta = read_checked_manifest(  # its files are checked below, by the format's list
-            self.path / "manifest.json", PREFIX_FORMAT, PrefixError, "nominal-prefix cache", ()
-        )
+        meta_file = self.path / "manifest.json"
+        meta = read_manifest(meta_file, PREFIX_FORMAT, PrefixError, "nominal-prefix cache")
         want = prefix_key(task_name, cfg, seed, episodes)
         have = {k: meta.get(k) for k in want}
         stored = have["task_config"]
@@ -171,7 +170,7 @@ class NominalPrefixes:
             raise PrefixError(f"{self.path}: {n} episodes recorded, {episodes} expected")
         if meta.get("outcomes_sha256") != outcomes_digest(rows):
             raise PrefixError(
-                f"{self.path / 'manifest.json'}: outcomes do not match their checksum "
+                f"{meta_file}: outcomes do not match their checksum "
                 "(altered, or built before 0.2.0): delete the cache to simulate it again"
             )
         for i, r in enumerate(rows):
@@ -181,7 +180,7 @@ class NominalPrefixes:
                 or not isinstance(r.get("outcome"), str)
                 or (snap is not None and (snap != f"failures/{i:04d}" or "noise_seed" not in r))
             ):
-                raise PrefixError(f"{self.path / 'manifest.json'}: outcomes[{i}] is malformed")
+                raise PrefixError(f"{meta_file}: outcomes[{i}] is malformed")
         self.prefixes = [
             Prefix(
                 i,
@@ -191,11 +190,9 @@ class NominalPrefixes:
             )
             for i, r in enumerate(rows)
         ]
+        names = [f"{r['snapshot']}/{f}" for r in rows if "snapshot" in r for f in SNAPSHOT_FILES]
+        check_files(meta_file, meta.get("sha256"), names, PrefixError, "cache")
         snapshots = [x.snapshot for x in self.prefixes if x.snapshot is not None]
-        names = [
-            f"{s.relative_to(self.path).as_posix()}/{f}" for s in snapshots for f in SNAPSHOT_FILES
-        ]
-        check_files(self.path, names, meta.get("sha256"), PrefixError, "cache")
         check_restores(task_name, to_dict(cfg), snapshots, _checked_marker(meta), PrefixError)
 
     def __len__(self) -> int:

@@ -25,9 +25,10 @@ from rc_bullet.config import SimConfig
 from rc_bullet.files import (
     assembled_dir,
     atomic_write,
+    check_files,
     fsync_files,
-    read_checked_manifest,
     read_json,
+    read_manifest,
     sha256_file,
 )
 from rc_bullet.scene import SceneError, SceneSpec
@@ -108,13 +109,9 @@ def load_snapshot(path: str | Path) -> DiskSnapshot:
     Raises :class:`SnapshotError` naming the file that is missing, truncated or altered.
     """
     path = Path(path)
-    meta = read_checked_manifest(
-        path / "snapshot.json",
-        SNAPSHOT_FORMAT,
-        SnapshotError,
-        "snapshot directory",
-        _SNAPSHOT_FILES,
-    )
+    meta_file = path / "snapshot.json"
+    meta = read_manifest(meta_file, SNAPSHOT_FORMAT, SnapshotError, "snapshot directory")
+    check_files(meta_file, meta.get("sha256"), _SNAPSHOT_FILES, SnapshotError, "snapshot")
     try:
         scene = SceneSpec.from_json((path / "scene.json").read_text())
     except SceneError as e:
