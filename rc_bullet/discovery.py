@@ -46,6 +46,7 @@ from rc_bullet.schema import from_dict, to_dict
 from rc_bullet.sim import physics_state as _physics_state
 from rc_bullet.skills import run_plan
 from rc_bullet.snapshot import (
+    CHECK_VERSION,
     SNAPSHOT_FILES,
     DiskSnapshot,
     SnapshotError,
@@ -394,15 +395,17 @@ def _checked_manifest(path: Path) -> dict[str, Any]:
 
 def check_states(ds: FailureDataset) -> None:
     """Restore every record's state once in a child process before any restores in this one
-    (:func:`rc_bullet.snapshot.check_restores`): a crafted state file that crashes PyBullet
+    (:func:`rc_bullet.snapshot.check_restores`), and compare it with the record's
+    ``state.npz``: a crafted state file that crashes PyBullet, or restores to another state,
     is a :class:`DatasetError` naming it. A dataset that passed is remembered by its digest
     in :func:`cache_dir`."""
     check_restores(
         ds.task_name,
         ds.manifest["task_config"],
         [rec.path for rec in ds.records],
-        cache_dir() / "checked" / f"dataset-{ds.digest}",
+        cache_dir() / "checked" / f"dataset-v{CHECK_VERSION}-{ds.digest}",
         DatasetError,
+        reference="state.npz",
     )
 
 

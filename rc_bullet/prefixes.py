@@ -42,6 +42,7 @@ from rc_bullet.files import (
 )
 from rc_bullet.schema import ConfigError, from_dict, to_dict
 from rc_bullet.snapshot import (
+    CHECK_VERSION,
     SNAPSHOT_FILES,
     DiskSnapshot,
     SnapshotError,
@@ -204,7 +205,7 @@ class NominalPrefixes:
 
 def _checked_marker(meta: dict[str, Any]) -> Path:
     """Where a cache whose snapshots restored in a child process is remembered."""
-    return cache_dir() / "checked" / f"prefixes-{manifest_digest(meta)}"
+    return cache_dir() / "checked" / f"prefixes-v{CHECK_VERSION}-{manifest_digest(meta)}"
 
 
 def nominal_prefixes(

@@ -124,17 +124,36 @@ def load_snapshot(path: str | Path) -> DiskSnapshot:
 
 _CHILD = """
 import json, sys
+from pathlib import Path
+import numpy as np
 from rc_bullet.config import TaskConfig
 from rc_bullet.schema import from_dict
-from rc_bullet.snapshot import load_snapshot
+from rc_bullet.sim import physics_state
+from rc_bullet.snapshot import load_snapshot, max_state_difference
 from rc_bullet.tasks import make_task
 job = json.loads(sys.stdin.read())
 task = make_task(job["task"], from_dict(TaskConfig, job["task_config"]))
 for i, path in enumerate(job["snapshots"]):
     print("rc_bullet-check:", i, flush=True)
     task.restore(load_snapshot(path))
+    if job["reference"]:
+        ref = Path(path) / job["reference"]
+        try:
+            with np.load(ref, allow_pickle=False) as z:
+                saved = {k: z[k] for k in z.files}
+            err = max_state_difference(saved, physics_state(task.world))
+        except (OSError, ValueError) as e:
+            print("rc_bullet-check-error:", f"{ref}: not this record's state ({e})", flush=True)
+            sys.exit(3)
+        if not err <= 1e-6:
+            print("rc_bullet-check-error:", f"{Path(path) / 'state.bullet'}: restores to"
+                  f" another state than its {ref.name} ({err:g})", flush=True)
+            sys.exit(3)
 print("rc_bullet-check: ok", flush=True)
 """
+# a check that passed is remembered under a name with this version: a stronger check since
+# (2: the restored state compared with the saved one) is not skipped by an older pass
+CHECK_VERSION = 2
 
 
 def check_restores(
@@ -143,16 +162,25 @@ def check_restores(
     snapshots: Sequence[Path],
     marker: Path,
     error: Callable[[str], Exception],
+    reference: str | None = None,
 ) -> None:
     """Restore every snapshot once in a child process before this process parses any of them:
     PyBullet reads ``.bullet`` files in C, and a crafted one (re-signed, so its checksum holds)
     can crash the process that parses it. A crash or an error in the child raises
-    ``error(message)`` naming the snapshot's ``state.bullet``. Passing writes ``marker``, and
-    a ``marker`` that exists skips the check: name it by a digest that covers every state
-    file's bytes."""
+    ``error(message)`` naming the snapshot's ``state.bullet``. A crafted state may also
+    corrupt memory without crashing every time; with ``reference`` (an NPZ of
+    :func:`rc_bullet.sim.physics_state` in each snapshot directory) the restored state must
+    match it to 1e-6, so such a state is refused even when the child survives it. Passing
+    writes ``marker``, and a ``marker`` that exists skips the check: name it by a digest that
+    covers every state file's bytes, and by :data:`CHECK_VERSION`."""
     if marker.exists():
         return
-    job = {"task": task, "task_config": task_config, "snapshots": [str(p) for p in snapshots]}
+    job = {
+        "task": task,
+        "task_config": task_config,
+        "snapshots": [str(p) for p in snapshots],
+        "reference": reference,
+    }
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD],
         input=json.dumps(job),
@@ -160,6 +188,9 @@ def check_restores(
         text=True,
     )
     said = [x.split()[-1] for x in proc.stdout.splitlines() if x.startswith("rc_bullet-check:")]
+    for line in proc.stdout.splitlines():
+        if line.startswith("rc_bullet-check-error: "):
+            raise error(line.removeprefix("rc_bullet-check-error: ") + "; not used")
     if proc.returncode != 0 or said[-1:] != ["ok"]:
         if proc.returncode < 0:
             how = f"crashed the check process (signal {-proc.returncode})"
@@ -184,6 +215,7 @@ def max_state_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> 
 
 
 __all__ = [
+    "CHECK_VERSION",
     "SNAPSHOT_FILES",
     "SNAPSHOT_FORMAT",
     "DiskSnapshot",
